@@ -1,0 +1,1 @@
+"""The command-line layer: one thin module per verb; it parses arguments and calls the library."""

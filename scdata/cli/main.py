@@ -1,0 +1,62 @@
+"""``scdata`` entry point: dispatches to one module per verb in :mod:`scdata.cli`.
+
+Each verb module defines ``add_parser(subparsers)``, which registers its sub-command and sets
+``func`` to a ``run(args) -> int`` that calls library functions and returns the exit code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import sys
+from collections.abc import Sequence
+
+#: Verb modules, in the order ``scdata --help`` lists them.
+VERBS = (
+    "demo",
+    "render",
+    "split",
+    "info",
+    "verify",
+    "import_",
+    "score",
+    "compare",
+    "bench",
+    "train",
+    "fetch",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from scdata import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="scdata",
+        description="Regenerate, score and benchmark robotic 3D shape-completion data.",
+    )
+    parser.add_argument("--version", action="version", version=f"scdata {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for verb in VERBS:
+        modname = f"scdata.cli.{verb}"
+        if importlib.util.find_spec(modname) is None:
+            continue  # verb not part of this build
+        importlib.import_module(modname).add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,298 @@
+"""Grid specifications (the 40^3 occupancy grids) and points -> occupancy.
+
+A :class:`GridSpec` places an axis-aligned grid in a frame (in scdata: the camera frame, OpenCV,
+z forward, metres). Voxel ``(i, j, k)`` covers
+``origin + voxel_size * [i, i+1) x [j, j+1) x [k, k+1)``; array axis 0 is x, 1 is y, 2 is z.
+A point's index is ``floor((p - origin) / voxel_size)``.
+
+Two published placements (PROTOCOL.md section 3), plus one that needs no ground truth:
+
+``varley`` (Varley et al. 2017, Lundell et al. 2019)
+    Anchored to the *partial* cloud: the centre of its bounding box sits at voxel coordinates
+    ``(20, 20, 18)`` (= ``(0.5, 0.5, 0.45) * 40``) and ``voxel_size = max extent / (0.8 * 40)``.
+    Points outside ``[0, 40)`` are dropped.
+``hyperpcr`` (Rosasco et al.)
+    Anchored to the *ground truth*: centred on its bounding-box centre, scaled by its largest
+    extent into ``[-0.5, 0.5]^3``, voxel ``0.025`` in those units (``= extent / 40`` metric);
+    indices are clipped to ``[0, 39]`` (points outside land in border voxels).
+    This uses the ground truth at test time.
+``hyperpcr_partial``
+    The hyperpcr rule applied to the *partial* cloud's bounding box: the same grid maths, but
+    computable at test time without the ground truth.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+GRID_RESOLUTION = 40
+CONVENTIONS = ("varley", "hyperpcr", "hyperpcr_partial")
+Convention = Literal["varley", "hyperpcr", "hyperpcr_partial"]
+OutOfBounds = Literal["drop", "clip"]
+
+#: Varley: partial-box centre at these fractional grid coordinates.
+VARLEY_CENTER_FRACTION = (0.5, 0.5, 0.45)
+#: Varley: the partial spans this fraction of the grid along its longest side.
+VARLEY_FILL_FRACTION = 0.8
+
+
+@dataclass(frozen=True)
+class Normalization:
+    """``p_normalized = (p - center) / scale``: a box centre and a scale (its largest extent)."""
+
+    center: tuple[float, float, float]
+    scale: float
+    source: str  # what the box was computed from: "ground_truth" or "partial"
+
+    def apply(self, points: NDArray[np.floating[Any]]) -> NDArray[np.float64]:
+        return (np.asarray(points, dtype=np.float64) - np.asarray(self.center)) / self.scale
+
+    def invert(self, points: NDArray[np.floating[Any]]) -> NDArray[np.float64]:
+        return np.asarray(points, dtype=np.float64) * self.scale + np.asarray(self.center)
+
+    @classmethod
+    def from_points(cls, points: NDArray[np.floating[Any]], source: str) -> Normalization:
+        """Centre of the axis-aligned bounding box and its largest extent."""
+        p = _finite_points(points, "Normalization.from_points")
+        lo, hi = p.min(axis=0), p.max(axis=0)
+        extent = float((hi - lo).max())
+        if extent <= 0:
+            raise ValueError("Normalization.from_points: points have zero extent")
+        c = (lo + hi) / 2.0
+        return cls((float(c[0]), float(c[1]), float(c[2])), extent, source)
+
+
+@dataclass(frozen=True)
+class GridSpec:
+    """Placement of an occupancy grid: min corner, cubic voxel edge, shape, convention."""
+
+    origin: tuple[float, float, float]
+    voxel_size: float
+    shape: tuple[int, int, int] = (GRID_RESOLUTION,) * 3
+    convention: str = "custom"
+    out_of_bounds: OutOfBounds = "drop"
+    frame: str = "camera"
+
+    def __post_init__(self) -> None:
+        if not (self.voxel_size > 0 and np.isfinite(self.voxel_size)):
+            raise ValueError(
+                f"GridSpec: voxel_size must be a positive number, got {self.voxel_size}"
+            )
+        if self.out_of_bounds not in ("drop", "clip"):
+            raise ValueError(
+                f"GridSpec: out_of_bounds must be 'drop' or 'clip', got {self.out_of_bounds!r}"
+            )
+
+    # -- construction ------------------------------------------------------------------------
+    @classmethod
+    def varley(
+        cls, partial_points: NDArray[np.floating[Any]], resolution: int = GRID_RESOLUTION
+    ) -> GridSpec:
+        """Varley's grid, anchored to the partial cloud (camera frame)."""
+        p = _finite_points(partial_points, "GridSpec.varley")
+        lo, hi = p.min(axis=0), p.max(axis=0)
+        extent = float((hi - lo).max())
+        if extent <= 0:
+            raise ValueError("GridSpec.varley: the partial cloud has zero extent")
+        voxel = extent / (VARLEY_FILL_FRACTION * resolution)
+        center = (lo + hi) / 2.0
+        origin = center - voxel * resolution * np.asarray(VARLEY_CENTER_FRACTION)
+        return cls(_t3(origin), voxel, (resolution,) * 3, "varley", "drop")
+
+    @classmethod
+    def from_normalization(
+        cls, norm: Normalization, convention: str, resolution: int = GRID_RESOLUTION
+    ) -> GridSpec:
+        """The hyperpcr grid: ``[-0.5, 0.5]^3`` of normalised space, ``resolution`` voxels a side, clipped."""
+        voxel = norm.scale / resolution
+        origin = np.asarray(norm.center) - 0.5 * norm.scale
+        return cls(_t3(origin), voxel, (resolution,) * 3, convention, "clip")
+
+    @classmethod
+    def hyperpcr(
+        cls, gt_points: NDArray[np.floating[Any]], resolution: int = GRID_RESOLUTION
+    ) -> GridSpec:
+        """Rosasco et al.'s grid from the ground truth's bounding box (uses the ground truth)."""
+        return cls.from_normalization(
+            Normalization.from_points(gt_points, "ground_truth"), "hyperpcr", resolution
+        )
+
+    @classmethod
+    def hyperpcr_partial(
+        cls, partial_points: NDArray[np.floating[Any]], resolution: int = GRID_RESOLUTION
+    ) -> GridSpec:
+        """The hyperpcr grid rule on the partial cloud's box (needs no ground truth)."""
+        return cls.from_normalization(
+            Normalization.from_points(partial_points, "partial"), "hyperpcr_partial", resolution
+        )
+
+    @classmethod
+    def for_convention(
+        cls,
+        convention: str,
+        partial_points: NDArray[np.floating[Any]],
+        gt_points: NDArray[np.floating[Any]] | None = None,
+        resolution: int = GRID_RESOLUTION,
+    ) -> GridSpec:
+        """Build the grid of a named convention (``gt_points`` needed for ``hyperpcr``)."""
+        if convention == "varley":
+            return cls.varley(partial_points, resolution)
+        if convention == "hyperpcr":
+            if gt_points is None:
+                raise ValueError(
+                    "GridSpec.for_convention: 'hyperpcr' needs the ground-truth points"
+                )
+            return cls.hyperpcr(gt_points, resolution)
+        if convention == "hyperpcr_partial":
+            return cls.hyperpcr_partial(partial_points, resolution)
+        raise ValueError(f"unknown grid convention {convention!r}; known: {', '.join(CONVENTIONS)}")
+
+    # -- geometry ----------------------------------------------------------------------------
+    @property
+    def n_voxels(self) -> int:
+        return int(np.prod(self.shape))
+
+    def voxel_centers(self) -> NDArray[np.float64]:
+        """Centres of all voxels in C order (x slowest), shape (nx * ny * nz, 3)."""
+        axes = [
+            self.origin[d] + self.voxel_size * (np.arange(self.shape[d]) + 0.5) for d in range(3)
+        ]
+        g = np.meshgrid(*axes, indexing="ij")
+        return np.stack([a.ravel() for a in g], axis=1)
+
+    def indices(self, points: NDArray[np.floating[Any]]) -> NDArray[np.int64]:
+        """Voxel indices of ``points`` under this grid's out-of-bounds rule, shape (M, 3).
+
+        ``drop``: points outside the grid are removed; ``clip``: clamped to border voxels.
+        Non-finite points are always removed.
+        """
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        p = p[np.isfinite(p).all(axis=1)]
+        idx = np.floor((p - np.asarray(self.origin)) / self.voxel_size).astype(np.int64)
+        hi = np.asarray(self.shape) - 1
+        if self.out_of_bounds == "clip":
+            return np.clip(idx, 0, hi)
+        keep = ((idx >= 0) & (idx <= hi)).all(axis=1)
+        return idx[keep]
+
+    def voxelize(self, points: NDArray[np.floating[Any]]) -> NDArray[np.bool_]:
+        """Surface occupancy: a voxel is occupied when at least one point falls in it."""
+        grid = np.zeros(self.shape, dtype=bool)
+        idx = self.indices(points)
+        grid[idx[:, 0], idx[:, 1], idx[:, 2]] = True
+        return grid
+
+    def to_normalized(self, points: NDArray[np.floating[Any]]) -> NDArray[np.float64]:
+        """Map frame points into this grid's unit cube ``[-0.5, 0.5]^3`` (hyperpcr's normalised space)."""
+        extent = self.voxel_size * np.asarray(self.shape, dtype=np.float64)
+        center = np.asarray(self.origin) + extent / 2.0
+        return (np.asarray(points, dtype=np.float64) - center) / float(extent.max())
+
+    # -- (de)serialisation -------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "origin": list(self.origin),
+            "voxel_size": self.voxel_size,
+            "shape": list(self.shape),
+            "convention": self.convention,
+            "out_of_bounds": self.out_of_bounds,
+            "frame": self.frame,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> GridSpec:
+        oob = str(d.get("out_of_bounds", "drop"))
+        if oob not in ("drop", "clip"):
+            raise ValueError(f"GridSpec.from_dict: bad out_of_bounds {oob!r}")
+        shape = tuple(int(s) for s in d.get("shape", (GRID_RESOLUTION,) * 3))
+        if len(shape) != 3:
+            raise ValueError(f"GridSpec.from_dict: shape must have 3 entries, got {shape}")
+        return cls(
+            _t3(np.asarray(d["origin"], dtype=np.float64)),
+            float(d["voxel_size"]),
+            (shape[0], shape[1], shape[2]),
+            str(d.get("convention", "custom")),
+            "clip" if oob == "clip" else "drop",
+            str(d.get("frame", "camera")),
+        )
+
+
+def default_out_of_bounds(convention: str) -> OutOfBounds:
+    """The published out-of-bounds rule of a convention."""
+    return "drop" if convention == "varley" else "clip"
+
+
+def pack_grid(grid: NDArray[np.bool_]) -> NDArray[np.uint8]:
+    """Bit-pack a boolean grid (C order) into bytes: 40^3 -> 8,000 bytes."""
+    return np.packbits(np.asarray(grid, dtype=bool).ravel())
+
+
+def unpack_grid(
+    packed: NDArray[np.uint8], shape: tuple[int, int, int] = (GRID_RESOLUTION,) * 3
+) -> NDArray[np.bool_]:
+    """Inverse of :func:`pack_grid`."""
+    n = int(np.prod(shape))
+    return np.unpackbits(np.asarray(packed, dtype=np.uint8), count=n).astype(bool).reshape(shape)
+
+
+def _finite_points(points: NDArray[np.floating[Any]], where: str) -> NDArray[np.float64]:
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f"{where}: points must have shape (N, 3), got {p.shape}")
+    p = p[np.isfinite(p).all(axis=1)]
+    if len(p) == 0:
+        raise ValueError(f"{where}: no finite points")
+    return p
+
+
+def _t3(a: NDArray[np.float64]) -> tuple[float, float, float]:
+    return (float(a[0]), float(a[1]), float(a[2]))
+
+
+@dataclass(frozen=True)
+class Occupancy:
+    """A boolean occupancy grid together with its placement (the placement travels with the grid).
+
+    ``kind`` says what occupied means: ``"filled"`` (solid: inside or on the surface) or
+    ``"surface"`` (a point of the surface falls in the voxel). ``method`` records how a filled
+    grid was made (e.g. ``"raycast_parity"`` for a watertight mesh, ``"raycast_vote_9"`` for a
+    non-watertight one), so that no reader has to guess.
+    """
+
+    grid: NDArray[np.bool_]
+    spec: GridSpec
+    kind: str = "filled"
+    method: str = ""
+
+    def __post_init__(self) -> None:
+        if tuple(self.grid.shape) != tuple(self.spec.shape):
+            raise ValueError(
+                f"Occupancy: grid shape {self.grid.shape} != spec shape {self.spec.shape}"
+            )
+
+
+def resample_occupancy(
+    source: Occupancy, target_from_source: NDArray[np.floating[Any]], spec: GridSpec
+) -> NDArray[np.bool_]:
+    """Resample a (fine) occupancy into another grid, e.g. the object's solid grid into a view's 40^3.
+
+    ``target_from_source`` (4 x 4) maps ``source.spec``'s frame into ``spec``'s frame (for a view:
+    camera_from_object). A target voxel is occupied when its centre falls in an occupied source
+    voxel (nearest-voxel lookup; centres outside the source grid are empty). This is how scdata
+    makes every per-view filled grid from one voxelization per object: the mesh is never
+    re-voxelized per view.
+    """
+    T = np.asarray(target_from_source, dtype=np.float64)
+    inv = np.linalg.inv(T)
+    centers = spec.voxel_centers() @ inv[:3, :3].T + inv[:3, 3]
+    s = source.spec
+    idx = np.floor((centers - np.asarray(s.origin)) / s.voxel_size).astype(np.int64)
+    inside = ((idx >= 0) & (idx < np.asarray(s.shape))).all(axis=1)
+    out = np.zeros(spec.n_voxels, dtype=bool)
+    ii = idx[inside]
+    out[inside] = source.grid[ii[:, 0], ii[:, 1], ii[:, 2]]
+    return out.reshape(spec.shape)

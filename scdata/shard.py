@@ -1,0 +1,522 @@
+"""The per-object HDF5 shard: the one schema every later stage reads. See docs/SCHEMA.md.
+
+A shard holds everything scdata knows about one object rendered at one view set:
+
+.. code-block:: text
+
+    /                      attrs: format="scdata-shard", schema_version, object_name, source,
+                                  mesh_path, mesh_sha256, view_set, config (JSON),
+                                  versions (JSON), complete=1 (written last)
+    /camera                attrs: fx fy cx cy width height znear zfar, frame="opencv",
+                                  world_from_camera (4x4)
+    /object/surface_points (S, 3) float32   ground-truth surface samples, OBJECT frame, metres
+    /object/surface_normals(S, 3) float32
+    /object/occupancy      (nbytes,) uint8  bit-packed solid occupancy, OBJECT frame;
+                                  attrs: spec (GridSpec JSON), kind="filled", method
+           attrs: watertight, n_vertices, n_faces, bounds (2x3), loader (JSON)
+    /views/ids             (V,) str         view ids "r_p_y" (sample id = object/view id)
+    /views/index           (V, 3) int16     roll/pitch/yaw index triplets
+    /views/angles          (V, 3) float64   roll/pitch/yaw, radians (fixed-axis RPY)
+    /views/world_from_object  (V, 4, 4) float64   the original _model_pose
+    /views/camera_from_object (V, 4, 4) float64   object frame -> camera frame
+    /views/n_points        (V,) int32
+    /views/flags/varley_pass      (V,) bool     Varley's view filter (recorded, never applied here)
+    /views/flags/partial_voxels   (V,) int32    partial voxels in the varley grid
+    /views/flags/partial_in_gt    (V,) float32  share of those inside the filled ground truth
+    /partial/points        (N, 3) float32   all views' partial clouds, CAMERA frame, concatenated
+    /partial/offsets       (V+1,) int64     view v is points[offsets[v]:offsets[v+1]]
+    /grids/<convention>/{partial_surface,gt_surface,gt_filled}
+                           (V, ceil(n/8)) uint8  bit-packed 40^3 grids (C order, x slowest)
+    /grids/<convention>/origin (V, 3) float64, voxel_size (V,) float64
+           attrs: convention, shape, out_of_bounds, frame="camera"
+
+A shard is written to ``<name>.h5.tmp-<pid>`` and renamed into place only when complete, so a
+file with the final name is complete; ``complete=1`` is checked as well on reading.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+from numpy.typing import NDArray
+
+from scdata.camera import Intrinsics
+from scdata.grids import GridSpec, Occupancy, pack_grid, unpack_grid
+
+SHARD_FORMAT = "scdata-shard"
+SCHEMA_VERSION = 1
+GRID_KINDS = ("partial_surface", "gt_surface", "gt_filled")
+_COMPRESSION: dict[str, Any] = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
+
+
+class ShardError(ValueError):
+    """A shard file is missing, incomplete, corrupt or of an unsupported schema; names the file."""
+
+
+def sample_id(object_name: str, view_id: str) -> str:
+    """The one sample id format of scdata: ``"<object>/<view id>"``, e.g. ``"mug/3_1_7"``."""
+    return f"{object_name}/{view_id}"
+
+
+def split_sample_id(sid: str) -> tuple[str, str]:
+    obj, sep, view = sid.rpartition("/")
+    if not sep or not obj or not view:
+        raise ValueError(f"bad sample id {sid!r}: expected '<object>/<view id>'")
+    return obj, view
+
+
+def sha256_file(path: str | os.PathLike[str], chunk: int = 1 << 20) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        while b := f.read(chunk):
+            h.update(b)
+    return h.hexdigest()
+
+
+@dataclass
+class ViewGrids:
+    """The per-view grids of one convention, for all views (arrays indexed by view)."""
+
+    specs: list[GridSpec | None]
+    partial_surface: NDArray[np.bool_]  # (V, 40, 40, 40)
+    gt_surface: NDArray[np.bool_]
+    gt_filled: NDArray[np.bool_]
+
+
+@dataclass
+class ShardContent:
+    """Everything written into one shard (see the module docstring for frames and units)."""
+
+    object_name: str
+    source: str
+    mesh_path: str
+    mesh_sha256: str
+    intrinsics: Intrinsics
+    world_from_camera: NDArray[np.float64]
+    view_set: str
+    view_ids: list[str]
+    view_index: NDArray[np.int16]
+    view_angles: NDArray[np.float64]
+    world_from_object: NDArray[np.float64]
+    camera_from_object: NDArray[np.float64]
+    partial_points: list[NDArray[np.float32]]
+    surface_points: NDArray[np.float32]
+    surface_normals: NDArray[np.float32]
+    occupancy: Occupancy
+    grids: dict[str, ViewGrids]
+    varley_pass: NDArray[np.bool_]
+    partial_voxels: NDArray[np.int32]
+    partial_in_gt: NDArray[np.float32]
+    object_attrs: dict[str, Any] = field(default_factory=dict)
+    config: dict[str, Any] = field(default_factory=dict)
+    versions: dict[str, str] = field(default_factory=dict)
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of scdata and the libraries whose behaviour shapes the data."""
+    from importlib import metadata
+
+    out: dict[str, str] = {}
+    for name in (
+        "scdata",
+        "numpy",
+        "trimesh",
+        "h5py",
+        "open3d-cpu",
+        "open3d",
+        "pyrender-maintained",
+        "PyOpenGL",
+        "scipy",
+    ):
+        with contextlib.suppress(metadata.PackageNotFoundError):
+            out[name] = metadata.version(name)
+    return out
+
+
+def write_shard(path: str | os.PathLike[str], c: ShardContent) -> Path:
+    """Write a shard atomically: a temporary file in the same folder, fsync, rename."""
+    final = Path(path)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = final.with_name(f"{final.name}.tmp-{os.getpid()}")
+    V = len(c.view_ids)
+    try:
+        with h5py.File(tmp, "w") as f:
+            f.attrs["format"] = SHARD_FORMAT
+            f.attrs["schema_version"] = SCHEMA_VERSION
+            f.attrs["object_name"] = c.object_name
+            f.attrs["source"] = c.source
+            f.attrs["mesh_path"] = c.mesh_path
+            f.attrs["mesh_sha256"] = c.mesh_sha256
+            f.attrs["view_set"] = c.view_set
+            f.attrs["config"] = json.dumps(c.config, sort_keys=True)
+            f.attrs["versions"] = json.dumps(c.versions, sort_keys=True)
+
+            cam = f.create_group("camera")
+            for k, v in c.intrinsics.to_dict().items():
+                cam.attrs[k] = v
+            cam.attrs["frame"] = "opencv"
+            cam.attrs["world_from_camera"] = np.asarray(c.world_from_camera, dtype=np.float64)
+
+            obj = f.create_group("object")
+            obj.create_dataset(
+                "surface_points", data=c.surface_points.astype(np.float32), **_COMPRESSION
+            )
+            obj.create_dataset(
+                "surface_normals", data=c.surface_normals.astype(np.float32), **_COMPRESSION
+            )
+            occ = obj.create_dataset("occupancy", data=pack_grid(c.occupancy.grid), **_COMPRESSION)
+            occ.attrs["spec"] = json.dumps(c.occupancy.spec.to_dict())
+            occ.attrs["kind"] = c.occupancy.kind
+            occ.attrs["method"] = c.occupancy.method
+            for k, v in c.object_attrs.items():
+                obj.attrs[k] = json.dumps(v) if isinstance(v, dict) else v
+
+            views = f.create_group("views")
+            views.create_dataset("ids", data=np.array(c.view_ids, dtype=h5py.string_dtype()))
+            views.create_dataset(
+                "index", data=np.asarray(c.view_index, dtype=np.int16).reshape(V, 3)
+            )
+            views.create_dataset(
+                "angles", data=np.asarray(c.view_angles, dtype=np.float64).reshape(V, 3)
+            )
+            views.create_dataset(
+                "world_from_object", data=np.asarray(c.world_from_object, np.float64)
+            )
+            views.create_dataset(
+                "camera_from_object", data=np.asarray(c.camera_from_object, np.float64)
+            )
+            counts = np.array([len(p) for p in c.partial_points], dtype=np.int64)
+            views.create_dataset("n_points", data=counts.astype(np.int32))
+            flags = views.create_group("flags")
+            flags.create_dataset("varley_pass", data=np.asarray(c.varley_pass, dtype=bool))
+            flags.create_dataset(
+                "partial_voxels", data=np.asarray(c.partial_voxels, dtype=np.int32)
+            )
+            flags.create_dataset(
+                "partial_in_gt", data=np.asarray(c.partial_in_gt, dtype=np.float32)
+            )
+
+            part = f.create_group("partial")
+            offsets = np.zeros(V + 1, dtype=np.int64)
+            np.cumsum(counts, out=offsets[1:])
+            allp = (
+                np.concatenate(c.partial_points).astype(np.float32)
+                if offsets[-1] > 0
+                else np.zeros((0, 3), np.float32)
+            )
+            part.create_dataset(
+                "points",
+                data=allp,
+                chunks=(int(min(max(len(allp), 1), 32768)), 3),
+                **_COMPRESSION,
+            )
+            part.create_dataset("offsets", data=offsets)
+
+            grids = f.create_group("grids")
+            for conv, vg in c.grids.items():
+                g = grids.create_group(conv)
+                shape = _first_shape(vg.specs)
+                g.attrs["convention"] = conv
+                g.attrs["shape"] = list(shape)
+                g.attrs["out_of_bounds"] = next((s.out_of_bounds for s in vg.specs if s), "drop")
+                g.attrs["frame"] = "camera"
+                g.attrs["packing"] = "numpy.packbits of the C-order (x slowest) boolean grid"
+                nbytes = (int(np.prod(shape)) + 7) // 8
+                for kind in GRID_KINDS:
+                    arr = getattr(vg, kind)
+                    packed = np.zeros((V, nbytes), dtype=np.uint8)
+                    for v in range(V):
+                        packed[v] = pack_grid(arr[v])
+                    g.create_dataset(kind, data=packed, chunks=(min(V, 64), nbytes), **_COMPRESSION)
+                nan3 = (np.nan, np.nan, np.nan)
+                g.create_dataset(
+                    "origin",
+                    data=np.array([s.origin if s else nan3 for s in vg.specs], np.float64).reshape(
+                        V, 3
+                    ),
+                )
+                g.create_dataset(
+                    "voxel_size",
+                    data=np.array([s.voxel_size if s else np.nan for s in vg.specs], np.float64),
+                )
+            f.attrs["complete"] = 1
+            f.flush()
+        with open(tmp, "rb") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, final)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+    return final
+
+
+def _first_shape(specs: list[GridSpec | None]) -> tuple[int, int, int]:
+    for s in specs:
+        if s is not None:
+            return s.shape
+    return (40, 40, 40)
+
+
+def is_complete_shard(path: str | os.PathLike[str]) -> bool:
+    """True when ``path`` opens as a complete shard of a supported schema version."""
+    try:
+        with h5py.File(path, "r") as f:
+            return (
+                f.attrs.get("format") == SHARD_FORMAT
+                and int(f.attrs.get("schema_version", -1)) <= SCHEMA_VERSION
+                and int(f.attrs.get("complete", 0)) == 1
+            )
+    except Exception:
+        return False
+
+
+@dataclass(frozen=True)
+class ShardView:
+    """One view of a shard, read into memory (camera frame unless a name says otherwise)."""
+
+    sample_id: str
+    object_name: str
+    view_id: str
+    index: tuple[int, int, int]
+    angles: tuple[float, float, float]
+    camera_from_object: NDArray[np.float64]
+    partial_points: NDArray[np.float32]
+    varley_pass: bool
+
+
+class Shard:
+    """Read access to one shard. Opens the file lazily and reads only what is asked for.
+
+    >>> with Shard("out/mug.h5") as s:            # doctest: +SKIP
+    ...     pts = s.partial_points(0)             # (N, 3) float32, camera frame
+    ...     gt = s.grid("varley", "gt_filled", 0)  # (40, 40, 40) bool
+    """
+
+    def __init__(self, path: str | os.PathLike[str]):
+        self.path = Path(path)
+        try:
+            self._f = h5py.File(self.path, "r")
+        except FileNotFoundError:
+            raise ShardError(f"{self.path}: no such shard") from None
+        except OSError as e:
+            raise ShardError(f"{self.path}: not a readable HDF5 file ({e})") from None
+        try:
+            self._check()
+            self._offsets = self._read("partial/offsets")[()]
+            self._ids = [
+                s.decode() if isinstance(s, bytes) else str(s) for s in self._read("views/ids")[()]
+            ]
+        except BaseException:
+            self._f.close()
+            raise
+        self._id_to_index = {v: i for i, v in enumerate(self._ids)}
+
+    def _check(self) -> None:
+        a = self._f.attrs
+        if a.get("format") != SHARD_FORMAT:
+            raise ShardError(f"{self.path}: not an scdata shard (format={a.get('format')!r})")
+        ver = int(a.get("schema_version", -1))
+        if ver > SCHEMA_VERSION:
+            raise ShardError(
+                f"{self.path}: schema version {ver} is newer than this scdata supports "
+                f"({SCHEMA_VERSION}); upgrade scdata"
+            )
+        if int(a.get("complete", 0)) != 1:
+            raise ShardError(f"{self.path}: shard is incomplete (no complete=1 attribute)")
+
+    def _read(self, name: str) -> Any:
+        try:
+            return self._f[name]
+        except KeyError:
+            raise ShardError(f"{self.path}: missing dataset '/{name}'") from None
+
+    # context manager / lifetime
+    def close(self) -> None:
+        self._f.close()
+
+    def __enter__(self) -> Shard:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # metadata
+    @property
+    def object_name(self) -> str:
+        return str(self._f.attrs["object_name"])
+
+    @property
+    def source(self) -> str:
+        return str(self._f.attrs.get("source", "unknown"))
+
+    @property
+    def mesh_sha256(self) -> str:
+        return str(self._f.attrs.get("mesh_sha256", ""))
+
+    @property
+    def schema_version(self) -> int:
+        return int(self._f.attrs["schema_version"])
+
+    @property
+    def view_set(self) -> str:
+        return str(self._f.attrs.get("view_set", ""))
+
+    @property
+    def config(self) -> dict[str, Any]:
+        return dict(json.loads(self._f.attrs.get("config", "{}")))
+
+    @property
+    def versions(self) -> dict[str, str]:
+        return dict(json.loads(self._f.attrs.get("versions", "{}")))
+
+    @property
+    def intrinsics(self) -> Intrinsics:
+        return Intrinsics.from_dict(dict(self._read("camera").attrs))
+
+    @property
+    def world_from_camera(self) -> NDArray[np.float64]:
+        return np.asarray(self._read("camera").attrs["world_from_camera"], dtype=np.float64)
+
+    @property
+    def view_ids(self) -> list[str]:
+        return list(self._ids)
+
+    @property
+    def sample_ids(self) -> list[str]:
+        return [sample_id(self.object_name, v) for v in self._ids]
+
+    @property
+    def n_views(self) -> int:
+        return len(self._ids)
+
+    @property
+    def conventions(self) -> list[str]:
+        return sorted(self._f["grids"].keys()) if "grids" in self._f else []
+
+    def view_position(self, view_id: str) -> int:
+        try:
+            return self._id_to_index[view_id]
+        except KeyError:
+            raise KeyError(f"{self.path}: no view {view_id!r}") from None
+
+    # per object
+    def surface_points(self) -> NDArray[np.float32]:
+        """Ground-truth surface samples in the OBJECT frame, (S, 3) float32, metres."""
+        return np.asarray(self._read("object/surface_points")[()], dtype=np.float32)
+
+    def surface_normals(self) -> NDArray[np.float32]:
+        return np.asarray(self._read("object/surface_normals")[()], dtype=np.float32)
+
+    def occupancy(self) -> Occupancy:
+        """The once-per-object solid occupancy (OBJECT frame) with its placement and method."""
+        ds = self._read("object/occupancy")
+        spec = GridSpec.from_dict(json.loads(ds.attrs["spec"]))
+        return Occupancy(
+            unpack_grid(ds[()], spec.shape),
+            spec,
+            str(ds.attrs.get("kind", "filled")),
+            str(ds.attrs.get("method", "")),
+        )
+
+    def object_attrs(self) -> dict[str, Any]:
+        return {
+            k: (v.item() if hasattr(v, "item") and np.ndim(v) == 0 else v)
+            for k, v in self._read("object").attrs.items()
+        }
+
+    # per view
+    def view_index(self) -> NDArray[np.int16]:
+        return np.asarray(self._read("views/index")[()])
+
+    def view_angles(self) -> NDArray[np.float64]:
+        return np.asarray(self._read("views/angles")[()])
+
+    def camera_from_object(self, v: int | None = None) -> NDArray[np.float64]:
+        ds = self._read("views/camera_from_object")
+        return np.asarray(ds[()] if v is None else ds[v])
+
+    def world_from_object(self, v: int | None = None) -> NDArray[np.float64]:
+        ds = self._read("views/world_from_object")
+        return np.asarray(ds[()] if v is None else ds[v])
+
+    def flags(self) -> dict[str, NDArray[Any]]:
+        g = self._read("views/flags")
+        return {k: np.asarray(g[k][()]) for k in g}
+
+    def n_points(self) -> NDArray[np.int32]:
+        return np.asarray(self._read("views/n_points")[()])
+
+    def partial_points(self, v: int) -> NDArray[np.float32]:
+        """View ``v``'s partial cloud in the CAMERA frame (OpenCV: z forward), (N, 3) float32."""
+        a, b = int(self._offsets[v]), int(self._offsets[v + 1])
+        return np.asarray(self._read("partial/points")[a:b], dtype=np.float32)
+
+    def grid_spec(self, convention: str, v: int) -> GridSpec | None:
+        g = self._grid_group(convention)
+        origin = g["origin"][v]
+        if not np.isfinite(origin).all():
+            return None
+        shape = tuple(int(s) for s in g.attrs["shape"])
+        return GridSpec.from_dict(
+            {
+                "origin": origin.tolist(),
+                "voxel_size": float(g["voxel_size"][v]),
+                "shape": shape,
+                "convention": convention,
+                "out_of_bounds": str(g.attrs["out_of_bounds"]),
+                "frame": str(g.attrs.get("frame", "camera")),
+            }
+        )
+
+    def grid(self, convention: str, kind: str, v: int) -> NDArray[np.bool_]:
+        """View ``v``'s 40^3 grid ``kind`` (one of GRID_KINDS) under ``convention``."""
+        if kind not in GRID_KINDS:
+            raise ValueError(f"unknown grid kind {kind!r}; known: {', '.join(GRID_KINDS)}")
+        g = self._grid_group(convention)
+        shape = tuple(int(s) for s in g.attrs["shape"])
+        return unpack_grid(g[kind][v], (shape[0], shape[1], shape[2]))
+
+    def _grid_group(self, convention: str) -> Any:
+        if "grids" not in self._f or convention not in self._f["grids"]:
+            raise ShardError(
+                f"{self.path}: no grids for convention {convention!r} (has: {self.conventions})"
+            )
+        return self._f["grids"][convention]
+
+    def view(self, v: int) -> ShardView:
+        idx = self._read("views/index")[v]
+        ang = self._read("views/angles")[v]
+        return ShardView(
+            sample_id=sample_id(self.object_name, self._ids[v]),
+            object_name=self.object_name,
+            view_id=self._ids[v],
+            index=(int(idx[0]), int(idx[1]), int(idx[2])),
+            angles=(float(ang[0]), float(ang[1]), float(ang[2])),
+            camera_from_object=self.camera_from_object(v),
+            partial_points=self.partial_points(v),
+            varley_pass=bool(self._read("views/flags/varley_pass")[v]),
+        )
+
+    def __iter__(self) -> Iterator[ShardView]:
+        for v in range(self.n_views):
+            yield self.view(v)
+
+
+def find_shards(path: str | os.PathLike[str]) -> list[Path]:
+    """The shard files at ``path`` (one file, or the ``*.h5`` files directly in a folder), sorted."""
+    p = Path(path)
+    if p.is_file():
+        return [p]
+    if p.is_dir():
+        return sorted(q for q in p.glob("*.h5") if q.is_file())
+    raise ShardError(f"{p}: no such file or folder")
