@@ -148,7 +148,7 @@ def subset(views: ViewSet, ids: Sequence[str]) -> ViewSet:
 
 
 def view_set_from_spec(spec: str) -> ViewSet:
-    """Parse a view-set spec: ``protocol``, ``grid:STEP``, ``so3:N[:SEED]``, ``first:N`` (the first N protocol views)."""
+    """Parse a view-set spec: ``protocol``, ``grid:STEP``, ``so3:N[:SEED]``, ``first:N`` (the first N protocol views), ``every:K`` (every K-th protocol view)."""
     s = spec.strip()
     if s == "protocol":
         return protocol_views()
@@ -161,8 +161,14 @@ def view_set_from_spec(spec: str) -> ViewSet:
             return random_views(int(n), int(seed) if seed else 0)
         if kind == "first":
             pv = protocol_views()
-            n = int(rest)
-            return ViewSet(f"protocol[:{n}]", pv.views[:n])
+            count = int(rest)
+            return ViewSet(f"protocol[:{count}]", pv.views[:count])
+        if kind == "every":
+            pv = protocol_views()
+            k = int(rest)
+            if k <= 0:
+                raise ValueError("K must be positive")
+            return ViewSet(f"protocol[::{k}]", pv.views[::k])
     except ValueError as e:
         raise ValueError(f"bad view-set spec {spec!r}: {e}") from None
     raise ValueError(
