@@ -171,12 +171,15 @@ class GridSpec:
         Non-finite points are always removed.
         """
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        p = p[np.isfinite(p).all(axis=1)]
+        if not np.isfinite(p).all():
+            p = p[np.isfinite(p).all(axis=1)]
         idx = np.floor((p - np.asarray(self.origin)) / self.voxel_size).astype(np.int64)
-        hi = np.asarray(self.shape) - 1
+        nx, ny, nz = self.shape
         if self.out_of_bounds == "clip":
-            return np.clip(idx, 0, hi)
-        keep = ((idx >= 0) & (idx <= hi)).all(axis=1)
+            return np.clip(idx, 0, np.asarray(self.shape) - 1)
+        x, y, z = idx[:, 0], idx[:, 1], idx[:, 2]
+        # Column-wise comparisons: much faster than a (M, 3) reduction along axis 1.
+        keep = (x >= 0) & (x < nx) & (y >= 0) & (y < ny) & (z >= 0) & (z < nz)
         return idx[keep]
 
     def voxelize(self, points: NDArray[np.floating[Any]]) -> NDArray[np.bool_]:
@@ -243,7 +246,8 @@ def _finite_points(points: NDArray[np.floating[Any]], where: str) -> NDArray[np.
     p = np.asarray(points, dtype=np.float64)
     if p.ndim != 2 or p.shape[1] != 3:
         raise ValueError(f"{where}: points must have shape (N, 3), got {p.shape}")
-    p = p[np.isfinite(p).all(axis=1)]
+    if not np.isfinite(p).all():
+        p = p[np.isfinite(p).all(axis=1)]
     if len(p) == 0:
         raise ValueError(f"{where}: no finite points")
     return p
@@ -286,13 +290,24 @@ def resample_occupancy(
     makes every per-view filled grid from one voxelization per object: the mesh is never
     re-voxelized per view.
     """
-    T = np.asarray(target_from_source, dtype=np.float64)
-    inv = np.linalg.inv(T)
-    centers = spec.voxel_centers() @ inv[:3, :3].T + inv[:3, 3]
+    from scipy.ndimage import affine_transform
+
+    inv = np.linalg.inv(np.asarray(target_from_source, dtype=np.float64))
+    R, t = inv[:3, :3], inv[:3, 3]
     s = source.spec
-    idx = np.floor((centers - np.asarray(s.origin)) / s.voxel_size).astype(np.int64)
-    inside = ((idx >= 0) & (idx < np.asarray(s.shape))).all(axis=1)
-    out = np.zeros(spec.n_voxels, dtype=bool)
-    ii = idx[inside]
-    out[inside] = source.grid[ii[:, 0], ii[:, 1], ii[:, 2]]
-    return out.reshape(spec.shape)
+    # scipy's sample coordinate c of source voxel i is its centre, c = u - 0.5 with
+    # u = (p - s.origin) / s.voxel; order-0 rounding of c is then floor(u), scdata's rule.
+    matrix = R * (spec.voxel_size / s.voxel_size)
+    offset = (
+        R @ (np.asarray(spec.origin) + 0.5 * spec.voxel_size) + t - np.asarray(s.origin)
+    ) / s.voxel_size - 0.5
+    out = affine_transform(
+        source.grid.view(np.uint8),
+        matrix,
+        offset,
+        output_shape=spec.shape,
+        order=0,
+        mode="constant",
+        cval=0,
+    )
+    return out.astype(bool)

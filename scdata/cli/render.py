@@ -1,0 +1,122 @@
+"""``scdata render``: meshes -> one HDF5 shard per object."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from scdata.cli.common import add_seed, die
+
+
+def add_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "render",
+        help="render meshes at the protocol's views into one HDF5 shard per object",
+        description=(
+            "Render mesh files (OBJ/PLY/STL/OFF/glTF/GLB; files or folders) or the built-in "
+            "objects at the 726 protocol views; back-project depth to partial clouds; build the "
+            "ground truth; write <out>/<object>.h5. Complete shards are skipped (resumable)."
+        ),
+    )
+    p.add_argument("meshes", nargs="*", help="mesh files or folders (searched recursively)")
+    p.add_argument("--builtin", action="store_true", help="render the built-in objects")
+    p.add_argument("--objects", nargs="+", metavar="NAME", help="only these built-in objects")
+    p.add_argument("--out", required=True, help="output folder for the shards")
+    p.add_argument(
+        "--renderer",
+        default="auto",
+        choices=["auto", "osmesa", "egl", "raycast"],
+        help="depth backend (auto: osmesa, then egl, then Open3D ray casting, which needs no GL)",
+    )
+    p.add_argument(
+        "--views",
+        default="protocol",
+        help="view set: protocol (the 726), grid:STEP, so3:N[:SEED], first:N, every:K",
+    )
+    p.add_argument("--surface-points", type=int, default=16384, help="ground-truth surface samples")
+    p.add_argument(
+        "--occupancy-resolution",
+        type=int,
+        default=96,
+        help="fine solid grid, voxels on the longest side",
+    )
+    p.add_argument(
+        "--conventions",
+        default="varley,hyperpcr",
+        help="grid conventions to store (varley,hyperpcr,hyperpcr_partial)",
+    )
+    p.add_argument(
+        "--up-axis",
+        default="auto",
+        choices=["auto", "z", "y"],
+        help="up axis of the mesh files (auto: y for glTF)",
+    )
+    p.add_argument(
+        "--scale", type=float, default=1.0, help="multiply mesh coordinates by this to get metres"
+    )
+    p.add_argument("--noise", action="store_true", help="apply the Kinect-style depth noise model")
+    p.add_argument(
+        "--dropout", type=float, default=0.0, help="pixel dropout probability of the noise model"
+    )
+    add_seed(p)
+    p.add_argument("-j", "--jobs", type=int, default=1, help="worker processes (joblib)")
+    p.add_argument("--force", action="store_true", help="redo complete shards")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from scdata.camera import Intrinsics
+    from scdata.grids import CONVENTIONS
+    from scdata.mesh import LoadOptions, MeshError
+    from scdata.render.noise import NoiseConfig
+    from scdata.render.pipeline import (
+        RenderConfig,
+        builtin_sources,
+        render_objects,
+        sources_from_paths,
+    )
+
+    if not args.meshes and not args.builtin:
+        return die("give mesh files or folders, or --builtin")
+    convs = tuple(c.strip() for c in args.conventions.split(",") if c.strip())
+    bad = [c for c in convs if c not in CONVENTIONS]
+    if bad:
+        return die(f"--conventions: unknown {bad}; known: {', '.join(CONVENTIONS)}")
+    try:
+        sources = builtin_sources(args.objects) if args.builtin else []
+        if args.meshes:
+            sources += sources_from_paths(args.meshes)
+    except (MeshError, KeyError) as e:
+        return die(str(e))
+    if not sources:
+        return die(f"no mesh files found in {args.meshes}")
+    cfg = RenderConfig(
+        renderer=args.renderer,
+        intrinsics=Intrinsics.kinect(),
+        views=args.views,
+        n_surface_points=args.surface_points,
+        occupancy_resolution=args.occupancy_resolution,
+        conventions=convs,
+        noise=NoiseConfig(dropout=args.dropout) if args.noise else None,
+        seed=args.seed,
+        load=LoadOptions(up_axis=args.up_axis, scale=args.scale),
+    )
+    try:
+        from scdata.views import view_set_from_spec
+
+        view_set_from_spec(cfg.views)
+        summary = render_objects(
+            sources,
+            args.out,
+            cfg,
+            jobs=args.jobs,
+            force=args.force,
+            progress=not args.no_progress,
+            log=lambda m: print(m, file=sys.stderr),
+        )
+    except (OSError, ValueError) as e:
+        return die(str(e))
+    print(summary.text())
+    return 1 if summary.failed else 0

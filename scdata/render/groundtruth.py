@@ -1,0 +1,156 @@
+"""Ground truth: once per object (surface samples, solid occupancy), then cheap per view.
+
+Per object (OBJECT frame, metres):
+
+* ``surface_points``: ``n_surface`` points sampled uniformly by area on the mesh (trimesh,
+  seeded), with their face normals. This is hyperpcr's ground truth (16,384 points).
+* ``occupancy``: a *filled* (solid) grid at fine resolution (``occupancy_resolution`` voxels
+  along the longest side, 2 voxels of padding), computed ONCE. A voxel is filled when the
+  generalized winding number (Jacobson et al. 2013; libigl's fast winding number, Barill et al.
+  2018) at its centre exceeds 0.5, or when a surface sample falls in it. For a watertight mesh
+  this is exactly inside-or-on-surface; for scanned meshes with holes or several components it
+  still gives a sensible solid (a box with one face removed fills to the closed box), where
+  ray parity and flood fill leak or come out hollow. ``method`` records ``"winding_number"``.
+
+Per view (CAMERA frame): the 40^3 grids of each convention are made from these: the ground
+truth's surface grid by voxelizing the transformed surface samples, its filled grid by
+resampling the fine occupancy (:func:`scdata.grids.resample_occupancy`): the mesh is never
+re-voxelized per view.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import trimesh
+from numpy.typing import NDArray
+
+from scdata.camera import transform_points
+from scdata.grids import GridSpec, Occupancy, resample_occupancy
+
+#: Varley's view filter: minimum partial voxels, and minimum share of them inside the ground truth.
+VARLEY_MIN_PARTIAL_VOXELS = 100
+VARLEY_MIN_INSIDE_FRACTION = 0.8
+
+
+@dataclass(frozen=True)
+class ObjectGroundTruth:
+    """Per-object ground truth in the OBJECT frame."""
+
+    surface_points: NDArray[np.float32]
+    surface_normals: NDArray[np.float32]
+    occupancy: Occupancy
+    watertight: bool
+
+
+def sample_surface(
+    mesh: trimesh.Trimesh, n: int, rng: np.random.Generator
+) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """``n`` points uniform by area on ``mesh`` and their face normals (object frame)."""
+    if n <= 0:
+        raise ValueError(f"sample_surface: n must be positive, got {n}")
+    pts, face_idx = trimesh.sample.sample_surface(mesh, n, seed=rng)
+    normals = np.asarray(mesh.face_normals)[face_idx]
+    return np.asarray(pts, dtype=np.float32), np.asarray(normals, dtype=np.float32)
+
+
+def solid_occupancy(
+    mesh: trimesh.Trimesh,
+    resolution: int = 96,
+    surface_points: NDArray[np.floating[Any]] | None = None,
+    padding: int = 2,
+) -> Occupancy:
+    """Filled occupancy of ``mesh`` on a cubic-voxel grid over its bounds (object frame).
+
+    ``resolution`` voxels span the longest side; ``padding`` empty voxels surround the bounds.
+    Inside = generalized winding number > 0.5 at the voxel centre (robust to holes); voxels
+    holding a ``surface_points`` sample are set as well, so thin walls are never lost.
+    """
+    import igl  # libigl: fast winding numbers (no maintained pure-Python equivalent)
+
+    if resolution < 4:
+        raise ValueError(f"solid_occupancy: resolution must be >= 4, got {resolution}")
+    V = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+    F = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+    lo, hi = V.min(axis=0), V.max(axis=0)
+    voxel = float((hi - lo).max()) / resolution
+    shape = np.ceil((hi - lo) / voxel).astype(int) + 2 * padding
+    origin = (lo + hi) / 2.0 - shape * voxel / 2.0  # grid centred on the mesh bounds
+    spec = GridSpec(
+        (float(origin[0]), float(origin[1]), float(origin[2])),
+        voxel,
+        (int(shape[0]), int(shape[1]), int(shape[2])),
+        "object_solid",
+        "drop",
+        "object",
+    )
+    centers = spec.voxel_centers()
+    w = np.asarray(igl.fast_winding_number(V, F, centers))
+    grid = (w > 0.5).reshape(spec.shape)
+    if surface_points is not None:
+        grid |= spec.voxelize(surface_points)
+    return Occupancy(grid, spec, "filled", "winding_number")
+
+
+def object_ground_truth(
+    mesh: trimesh.Trimesh, n_surface: int, occupancy_resolution: int, rng: np.random.Generator
+) -> ObjectGroundTruth:
+    """Surface samples and solid occupancy of one object, computed once."""
+    pts, nrm = sample_surface(mesh, n_surface, rng)
+    occ = solid_occupancy(mesh, occupancy_resolution, surface_points=pts)
+    return ObjectGroundTruth(pts, nrm, occ, bool(mesh.is_watertight))
+
+
+@dataclass(frozen=True)
+class ViewGroundTruth:
+    """The grids of one view under one convention (CAMERA frame)."""
+
+    spec: GridSpec | None
+    partial_surface: NDArray[np.bool_]
+    gt_surface: NDArray[np.bool_]
+    gt_filled: NDArray[np.bool_]
+
+
+def view_grids(
+    convention: str,
+    partial_camera: NDArray[np.float32],
+    gt_surface_camera: NDArray[np.float64],
+    gt: ObjectGroundTruth,
+    camera_from_object: NDArray[np.float64],
+    resolution: int = 40,
+) -> ViewGroundTruth:
+    """The partial's surface grid and the ground truth's surface and filled grids of one view.
+
+    The filled grid is the fine per-object occupancy resampled into the view's grid, OR the
+    ground truth's surface grid (so a filled grid always contains the surface one). A view with
+    no partial points has no varley / hyperpcr_partial grid (``spec`` None, grids empty).
+    """
+    empty = np.zeros((resolution,) * 3, dtype=bool)
+    if len(partial_camera) == 0 and convention != "hyperpcr":
+        return ViewGroundTruth(None, empty, empty, empty.copy())
+    spec = GridSpec.for_convention(convention, partial_camera, gt_surface_camera, resolution)
+    partial_grid = spec.voxelize(partial_camera) if len(partial_camera) else empty
+    gt_surf = spec.voxelize(gt_surface_camera)
+    gt_fill = resample_occupancy(gt.occupancy, camera_from_object, spec) | gt_surf
+    return ViewGroundTruth(spec, partial_grid, gt_surf, gt_fill)
+
+
+def varley_filter(
+    partial_grid: NDArray[np.bool_], gt_filled: NDArray[np.bool_]
+) -> tuple[bool, int, float]:
+    """Varley's view filter on the varley grids: (passes, partial voxel count, share inside gt).
+
+    A view passes when the partial occupies at least 100 voxels and at least 80% of them lie
+    inside the (filled) ground truth. scdata records this per view; it never drops views itself.
+    """
+    n = int(partial_grid.sum())
+    inside = float((partial_grid & gt_filled).sum() / n) if n else 0.0
+    return (n >= VARLEY_MIN_PARTIAL_VOXELS and inside >= VARLEY_MIN_INSIDE_FRACTION), n, inside
+
+
+def gt_surface_in_camera(
+    gt: ObjectGroundTruth, camera_from_object: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    return transform_points(camera_from_object, gt.surface_points)

@@ -1,0 +1,461 @@
+"""The per-object render pipeline and the parallel, resumable run over many objects.
+
+For one object: load the mesh (object frame), compute the ground truth once, then for every
+view: render z-depth, (optionally) add sensor noise, back-project to the partial cloud (camera
+frame), build the 40^3 grids of each convention and Varley's view flag; then write one shard
+atomically. :func:`render_objects` runs that over many objects with joblib, skips complete
+shards, and reports what happened.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+import zlib
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from scdata.camera import DEFAULT_CAMERA_POSITION, Intrinsics, backproject_depth, world_from_camera
+from scdata.mesh import (
+    LoadedMesh,
+    LoadOptions,
+    MeshError,
+    find_meshes,
+    from_trimesh,
+    load_mesh,
+    object_name_for,
+)
+from scdata.render.backends import DepthRenderer, create_renderer, describe_choice
+from scdata.render.groundtruth import (
+    gt_surface_in_camera,
+    object_ground_truth,
+    varley_filter,
+    view_grids,
+)
+from scdata.render.noise import NoiseConfig, apply_depth_noise
+from scdata.shard import (
+    Shard,
+    ShardContent,
+    ShardError,
+    ViewGrids,
+    is_complete_shard,
+    package_versions,
+    write_shard,
+)
+from scdata.views import ViewSet, view_set_from_spec
+
+
+@dataclass(frozen=True)
+class RenderConfig:
+    """Everything that determines a shard's content (stored in the shard as ``config``)."""
+
+    renderer: str = "auto"
+    intrinsics: Intrinsics = field(default_factory=Intrinsics.kinect)
+    views: str = "protocol"
+    camera_position: tuple[float, float, float] = DEFAULT_CAMERA_POSITION
+    n_surface_points: int = 16384
+    occupancy_resolution: int = 96
+    grid_resolution: int = 40
+    conventions: tuple[str, ...] = ("varley", "hyperpcr")
+    noise: NoiseConfig | None = None
+    seed: int = 0
+    load: LoadOptions = field(default_factory=LoadOptions)
+
+    def content_dict(self) -> dict[str, Any]:
+        """The config as stored; ``renderer`` is excluded from the hash (backends agree to ~1e-6 m)."""
+        d = asdict(self)
+        d["noise"] = self.noise.to_dict() if self.noise else None
+        d["camera_position"] = list(self.camera_position)
+        d["conventions"] = list(self.conventions)
+        return d
+
+    def content_hash(self) -> str:
+        d = self.content_dict()
+        d.pop("renderer")
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class ObjectSource:
+    """Where an object comes from: a mesh file or a built-in object."""
+
+    name: str
+    path: str | None = None
+    builtin: str | None = None
+    source: str = "custom"
+
+
+@dataclass
+class Timings:
+    load_s: float = 0.0
+    ground_truth_object_s: float = 0.0
+    render_s: float = 0.0
+    backproject_s: float = 0.0
+    ground_truth_views_s: float = 0.0
+    write_s: float = 0.0
+
+    def add(self, other: Timings) -> None:
+        for k, v in asdict(other).items():
+            setattr(self, k, getattr(self, k) + v)
+
+
+@dataclass
+class ObjectResult:
+    name: str
+    status: str  # "done" | "skipped" | "failed"
+    path: str | None = None
+    n_views: int = 0
+    n_flagged: int = 0
+    error: str | None = None
+    renderer: str | None = None
+    timings: Timings = field(default_factory=Timings)
+
+
+@dataclass
+class RenderSummary:
+    results: list[ObjectResult]
+    wall_s: float
+
+    @property
+    def done(self) -> list[ObjectResult]:
+        return [r for r in self.results if r.status == "done"]
+
+    @property
+    def skipped(self) -> list[ObjectResult]:
+        return [r for r in self.results if r.status == "skipped"]
+
+    @property
+    def failed(self) -> list[ObjectResult]:
+        return [r for r in self.results if r.status == "failed"]
+
+    def timings(self) -> Timings:
+        t = Timings()
+        for r in self.results:
+            t.add(r.timings)
+        return t
+
+    def text(self) -> str:
+        n_views = sum(r.n_views for r in self.done)
+        flagged = sum(r.n_flagged for r in self.done)
+        lines = [
+            f"objects: {len(self.done)} done, {len(self.skipped)} skipped (complete), {len(self.failed)} failed",
+            f"views rendered: {n_views}; flagged by Varley's view filter: {flagged}",
+            f"time: {self.wall_s:.1f} s"
+            + (f" ({n_views / self.wall_s:.1f} views/s)" if n_views and self.wall_s > 0 else ""),
+        ]
+        for r in self.failed:
+            lines.append(f"FAILED {r.name}: {r.error}")
+        return "\n".join(lines)
+
+
+def guess_source(name: str) -> str:
+    """Object source label from its name: ``ycb`` (``003_cracker_box``), ``grasp_db`` (``*_poisson_*``)."""
+    if len(name) > 4 and name[:3].isdigit() and name[3] == "_":
+        return "ycb"
+    if "_poisson_" in name:
+        return "grasp_db"
+    return "custom"
+
+
+def sources_from_paths(paths: Sequence[str | os.PathLike[str]]) -> list[ObjectSource]:
+    """One :class:`ObjectSource` per mesh file found under ``paths``; names must be unique."""
+    out: list[ObjectSource] = []
+    seen: dict[str, str] = {}
+    for p in find_meshes(list(paths)):
+        name = object_name_for(p)
+        if name in seen:
+            raise MeshError(f"{p}: object name {name!r} already used by {seen[name]}; rename one")
+        seen[name] = str(p)
+        out.append(ObjectSource(name, path=str(p), source=guess_source(name)))
+    return out
+
+
+def builtin_sources(names: Sequence[str] | None = None) -> list[ObjectSource]:
+    from scdata.objects import builtin_names
+
+    chosen = list(names) if names else builtin_names()
+    return [ObjectSource(n, builtin=n, source="builtin") for n in chosen]
+
+
+def _object_seed(seed: int, name: str) -> np.random.SeedSequence:
+    # Per-object streams from (run seed, name): independent of order and of the worker count.
+    return np.random.SeedSequence([seed, zlib.crc32(name.encode())])
+
+
+def load_source(src: ObjectSource, opts: LoadOptions) -> LoadedMesh:
+    if src.builtin is not None:
+        from scdata.objects import builtin_sha256, get_builtin
+
+        obj = get_builtin(src.builtin)
+        return from_trimesh(obj.mesh(), f"builtin:{src.builtin}", builtin_sha256(obj))
+    if src.path is None:
+        raise ValueError(f"object {src.name!r}: neither a path nor a built-in name")
+    return load_mesh(src.path, opts)
+
+
+def render_object(
+    src: ObjectSource,
+    config: RenderConfig,
+    renderer: DepthRenderer,
+    views: ViewSet | None = None,
+    on_view: Callable[[], None] | None = None,
+) -> tuple[ShardContent, Timings]:
+    """Render every view of one object and build its shard content (nothing is written)."""
+    t = Timings()
+    t0 = time.perf_counter()
+    lm = load_source(src, config.load)
+    t.load_s = time.perf_counter() - t0
+    vs = views if views is not None else view_set_from_spec(config.views)
+    K = config.intrinsics
+
+    ss = _object_seed(config.seed, src.name)
+    gt_rng, noise_ss = np.random.default_rng(ss.spawn(1)[0]), ss.spawn(1)[0]
+    t0 = time.perf_counter()
+    gt = object_ground_truth(lm.mesh, config.n_surface_points, config.occupancy_resolution, gt_rng)
+    t.ground_truth_object_s = time.perf_counter() - t0
+
+    renderer.set_mesh(lm.mesh)
+    cam_pose = world_from_camera(config.camera_position)
+    V = len(vs)
+    res = config.grid_resolution
+    partials: list[NDArray[np.float32]] = []
+    cfo = np.zeros((V, 4, 4))
+    wfo = np.zeros((V, 4, 4))
+    grids = {
+        c: ViewGrids(
+            [],
+            np.zeros((V, res, res, res), bool),
+            np.zeros((V, res, res, res), bool),
+            np.zeros((V, res, res, res), bool),
+        )
+        for c in config.conventions
+    }
+    vpass = np.zeros(V, bool)
+    pvox = np.zeros(V, np.int32)
+    pin = np.zeros(V, np.float32)
+    noise_rngs = [np.random.default_rng(s) for s in noise_ss.spawn(V)] if config.noise else []
+    for i, view in enumerate(vs):
+        wfo[i] = view.world_from_object
+        cfo[i] = np.linalg.inv(cam_pose) @ wfo[i]
+        t0 = time.perf_counter()
+        depth = renderer.render_depth(cfo[i])
+        t1 = time.perf_counter()
+        if config.noise is not None:
+            depth = apply_depth_noise(depth, K.fx, config.noise, noise_rngs[i])
+        pts = backproject_depth(depth, K)
+        t2 = time.perf_counter()
+        partials.append(pts)
+        gt_cam = gt_surface_in_camera(gt, cfo[i])
+        for c in config.conventions:
+            vg = view_grids(c, pts, gt_cam, gt, cfo[i], res)
+            g = grids[c]
+            g.specs.append(vg.spec)
+            g.partial_surface[i], g.gt_surface[i], g.gt_filled[i] = (
+                vg.partial_surface,
+                vg.gt_surface,
+                vg.gt_filled,
+            )
+            if c == "varley":
+                vpass[i], pvox[i], pin[i] = varley_filter(vg.partial_surface, vg.gt_filled)
+        if "varley" not in config.conventions:
+            vg = view_grids("varley", pts, gt_cam, gt, cfo[i], res)
+            vpass[i], pvox[i], pin[i] = varley_filter(vg.partial_surface, vg.gt_filled)
+        t3 = time.perf_counter()
+        t.render_s += t1 - t0
+        t.backproject_s += t2 - t1
+        t.ground_truth_views_s += t3 - t2
+        if on_view is not None:
+            on_view()
+
+    content = ShardContent(
+        object_name=src.name,
+        source=src.source,
+        mesh_path=lm.path,
+        mesh_sha256=lm.sha256,
+        intrinsics=K,
+        world_from_camera=cam_pose,
+        view_set=vs.name,
+        view_ids=vs.ids(),
+        view_index=vs.indices(),
+        view_angles=vs.angles(),
+        world_from_object=wfo,
+        camera_from_object=cfo,
+        partial_points=partials,
+        surface_points=gt.surface_points,
+        surface_normals=gt.surface_normals,
+        occupancy=gt.occupancy,
+        grids=grids,
+        varley_pass=vpass,
+        partial_voxels=pvox,
+        partial_in_gt=pin,
+        object_attrs={
+            "watertight": gt.watertight,
+            "n_vertices": len(lm.mesh.vertices),
+            "n_faces": len(lm.mesh.faces),
+            "bounds": np.asarray(lm.mesh.bounds, dtype=np.float64),
+            "up_axis": lm.up_axis,
+            "center_offset": lm.offset,
+            "load_report": lm.report,
+        },
+        config={
+            **config.content_dict(),
+            "renderer_used": renderer.name,
+            "config_hash": config.content_hash(),
+        },
+        versions=package_versions(),
+    )
+    return content, t
+
+
+# --------------------------------------------------------------------------------------------
+# many objects
+# --------------------------------------------------------------------------------------------
+_WORKER_RENDERERS: dict[tuple[str, Intrinsics], DepthRenderer] = {}
+
+
+def worker_renderer(backend: str, intrinsics: Intrinsics) -> DepthRenderer:
+    """The renderer of this process: one GL context per worker, reused for all its objects."""
+    key = (backend, intrinsics)
+    r = _WORKER_RENDERERS.get(key)
+    if r is None:
+        r = create_renderer(backend, intrinsics)
+        _WORKER_RENDERERS[key] = r
+    return r
+
+
+def shard_path(out_dir: str | os.PathLike[str], name: str) -> Path:
+    return Path(out_dir) / f"{name}.h5"
+
+
+def shard_status(path: Path, config: RenderConfig) -> str:
+    """``missing`` | ``complete`` (same config) | ``stale`` (complete, other config) | ``broken``."""
+    if not path.exists():
+        return "missing"
+    if not is_complete_shard(path):
+        return "broken"
+    try:
+        with Shard(path) as s:
+            same = s.config.get("config_hash") == config.content_hash()
+    except ShardError:
+        return "broken"
+    return "complete" if same else "stale"
+
+
+def _render_one(
+    src: ObjectSource,
+    out_dir: str,
+    config: RenderConfig,
+    force: bool,
+    on_view: Callable[[], None] | None = None,
+) -> ObjectResult:
+    path = shard_path(out_dir, src.name)
+    status = shard_status(path, config)
+    if status == "complete" and not force:
+        return ObjectResult(src.name, "skipped", str(path))
+    if status == "stale" and not force:
+        return ObjectResult(
+            src.name,
+            "failed",
+            str(path),
+            error=f"{path}: complete shard made with a different config; rerun with --force to replace it",
+        )
+    try:
+        renderer = worker_renderer(config.renderer, config.intrinsics)
+        content, t = render_object(src, config, renderer, on_view=on_view)
+        t0 = time.perf_counter()
+        write_shard(path, content)
+        t.write_s = time.perf_counter() - t0
+    except (MeshError, ShardError, ValueError, OSError) as e:
+        return ObjectResult(src.name, "failed", str(path), error=str(e))
+    return ObjectResult(
+        src.name,
+        "done",
+        str(path),
+        n_views=len(content.view_ids),
+        n_flagged=int((~content.varley_pass).sum()),
+        renderer=renderer.name,
+        timings=t,
+    )
+
+
+def clean_stale_temporaries(out_dir: str | os.PathLike[str]) -> list[Path]:
+    """Remove ``*.h5.tmp-*`` files left by killed runs (never a complete shard)."""
+    removed = []
+    for p in Path(out_dir).glob("*.h5.tmp-*"):
+        try:
+            p.unlink()
+            removed.append(p)
+        except OSError:
+            pass
+    return removed
+
+
+def render_objects(
+    sources: Sequence[ObjectSource],
+    out_dir: str | os.PathLike[str],
+    config: RenderConfig | None = None,
+    jobs: int = 1,
+    force: bool = False,
+    progress: bool = True,
+    log: Callable[[str], None] | None = None,
+) -> RenderSummary:
+    """Render ``sources`` into one shard each under ``out_dir``; resumable and parallel.
+
+    Complete shards made with the same config are skipped (``force`` redoes them). A failing
+    object is reported and the others go on. ``jobs`` > 1 runs objects in joblib worker
+    processes, each with its own renderer; results are identical whatever ``jobs`` is.
+    """
+    from tqdm.auto import tqdm
+
+    cfg = config or RenderConfig()
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise OSError(f"{out}: cannot create the output folder ({e.strerror})") from None
+    if not os.access(out, os.W_OK):
+        raise OSError(f"{out}: output folder is not writable")
+    clean_stale_temporaries(out)
+    names = [s.name for s in sources]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"duplicate object names: {dup}")
+    n_views = len(view_set_from_spec(cfg.views))
+    t_start = time.perf_counter()
+    results: list[ObjectResult] = []
+    if log is not None and cfg.renderer == "auto" and jobs == 1:
+        log(describe_choice(worker_renderer(cfg.renderer, cfg.intrinsics)))
+    bar = tqdm(total=len(sources) * n_views, unit="view", disable=not progress, desc="render")
+    try:
+        if jobs == 1:
+            for src in sources:
+                bar.set_postfix_str(src.name)
+                r = _render_one(src, str(out), cfg, force, on_view=lambda: bar.update(1))
+                if r.status != "done":
+                    bar.update(n_views)
+                results.append(r)
+        else:
+            from joblib import Parallel, delayed
+
+            gen = Parallel(n_jobs=jobs, return_as="generator_unordered")(
+                delayed(_render_one)(s, str(out), cfg, force) for s in sources
+            )
+            for r in gen:
+                bar.update(n_views)
+                results.append(r)
+    finally:
+        bar.close()
+    order = {n: i for i, n in enumerate(names)}
+    results.sort(key=lambda r: order[r.name])
+    return RenderSummary(results, time.perf_counter() - t_start)
+
+
+def with_renderer(config: RenderConfig, renderer: str) -> RenderConfig:
+    return replace(config, renderer=renderer)
