@@ -5,12 +5,19 @@ Per object (OBJECT frame, metres):
 * ``surface_points``: ``n_surface`` points sampled uniformly by area on the mesh (trimesh,
   seeded), with their face normals. This is hyperpcr's ground truth (16,384 points).
 * ``occupancy``: a *filled* (solid) grid at fine resolution (``occupancy_resolution`` voxels
-  along the longest side, 2 voxels of padding), computed ONCE. A voxel is filled when the
-  generalized winding number (Jacobson et al. 2013; libigl's fast winding number, Barill et al.
-  2018) at its centre exceeds 0.5, or when a surface sample falls in it. For a watertight mesh
-  this is exactly inside-or-on-surface; for scanned meshes with holes or several components it
-  still gives a sensible solid (a box with one face removed fills to the closed box), where
-  ray parity and flood fill leak or come out hollow. ``method`` records ``"winding_number"``.
+  along the longest side, 2 voxels of padding), computed ONCE. A voxel is filled when its centre
+  is inside the mesh, or when a surface sample falls in it. Inside is decided by
+
+  - ``raycast_parity``: for a watertight mesh, the parity of ray crossings (Open3D ray casting,
+    majority of 3 rays, robust to rays grazing an edge): exact and fast;
+  - ``winding_number``: for a mesh with holes or loose components (real scans), the generalized
+    winding number > 0.5 (Jacobson et al. 2013; libigl's fast winding number, Barill et al.
+    2018). It still gives a sensible solid (a box with one face removed fills to the closed
+    box) where parity and flood fill leak or come out hollow. It is not the default for
+    watertight meshes only because it is several times slower on meshes of long thin
+    triangles (revolved shapes).
+
+  The grid's ``method`` attribute records which was used.
 
 Per view (CAMERA frame): the 40^3 grids of each convention are made from these: the ground
 truth's surface grid by voxelizing the transformed surface samples, its filled grid by
@@ -61,15 +68,16 @@ def solid_occupancy(
     resolution: int = 96,
     surface_points: NDArray[np.floating[Any]] | None = None,
     padding: int = 2,
+    method: str = "auto",
 ) -> Occupancy:
     """Filled occupancy of ``mesh`` on a cubic-voxel grid over its bounds (object frame).
 
     ``resolution`` voxels span the longest side; ``padding`` empty voxels surround the bounds.
     Inside = generalized winding number > 0.5 at the voxel centre (robust to holes); voxels
     holding a ``surface_points`` sample are set as well, so thin walls are never lost.
+    ``method``: ``"auto"`` (parity when watertight, else winding number), ``"raycast_parity"``
+    or ``"winding_number"``.
     """
-    import igl  # libigl: fast winding numbers (no maintained pure-Python equivalent)
-
     if resolution < 4:
         raise ValueError(f"solid_occupancy: resolution must be >= 4, got {resolution}")
     V = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
@@ -87,11 +95,27 @@ def solid_occupancy(
         "object",
     )
     centers = spec.voxel_centers()
-    w = np.asarray(igl.fast_winding_number(V, F, centers))
-    grid = (w > 0.5).reshape(spec.shape)
+    if method == "auto":
+        method = "raycast_parity" if mesh.is_watertight else "winding_number"
+    if method == "raycast_parity":
+        import open3d as o3d
+
+        scene = o3d.t.geometry.RaycastingScene()
+        scene.add_triangles(
+            o3d.core.Tensor(V.astype(np.float32)), o3d.core.Tensor(F.astype(np.uint32))
+        )
+        inside = scene.compute_occupancy(o3d.core.Tensor(centers.astype(np.float32)), nsamples=3)
+        grid = inside.numpy().astype(bool).reshape(spec.shape)
+    elif method == "winding_number":
+        import igl  # libigl: fast generalized winding numbers (nothing comparable in trimesh/Open3D)
+
+        w = np.asarray(igl.fast_winding_number(V, F, centers))
+        grid = (w > 0.5).reshape(spec.shape)
+    else:
+        raise ValueError(f"solid_occupancy: unknown method {method!r}")
     if surface_points is not None:
         grid |= spec.voxelize(surface_points)
-    return Occupancy(grid, spec, "filled", "winding_number")
+    return Occupancy(grid, spec, "filled", method)
 
 
 def object_ground_truth(

@@ -1,0 +1,180 @@
+"""The render pipeline end to end: shards, failures, resumability, determinism."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import trimesh
+
+from scdata.render.pipeline import RenderConfig, render_objects, shard_status, sources_from_paths
+from scdata.shard import Shard, is_complete_shard
+
+CFG = RenderConfig(renderer="raycast", views="every:60", occupancy_resolution=48)
+
+
+def write_meshes(folder: Path, n_good: int = 3, corrupt: bool = False) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    shapes = [
+        trimesh.creation.icosphere(4, 0.06),
+        trimesh.creation.box((0.08, 0.05, 0.12)),
+        trimesh.creation.cylinder(0.035, 0.1, sections=48),
+        trimesh.creation.capsule(0.08, 0.03),
+    ]
+    for i in range(n_good):
+        shapes[i].export(folder / f"obj{i}.ply")
+    if corrupt:
+        (folder / "broken.obj").write_bytes(b"\x00\x01garbage\xff" * 50)
+    return folder
+
+
+def h5_contents(path: Path) -> dict[str, object]:
+    out: dict[str, object] = {}
+    with h5py.File(path, "r") as f:
+
+        def visit(name: str, obj: object) -> None:
+            if isinstance(obj, h5py.Dataset):
+                out[name] = obj[()]
+            out[name + "@attrs"] = {
+                k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in obj.attrs.items()
+            }  # type: ignore[attr-defined]
+
+        f.visititems(visit)
+        out["@root"] = {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in f.attrs.items()}
+    return out
+
+
+def assert_same_shards(a: Path, b: Path) -> None:
+    names_a = sorted(p.name for p in a.glob("*.h5"))
+    assert names_a == sorted(p.name for p in b.glob("*.h5")) and names_a
+    for n in names_a:
+        ca, cb = h5_contents(a / n), h5_contents(b / n)
+        assert ca.keys() == cb.keys(), n
+        for k in ca:
+            va, vb = ca[k], cb[k]
+            if isinstance(va, np.ndarray):
+                np.testing.assert_array_equal(va, vb, err_msg=f"{n}:{k}")
+            else:
+                assert va == vb, f"{n}:{k}"
+
+
+def test_render_writes_valid_shards(tmp_path: Path) -> None:
+    meshes = write_meshes(tmp_path / "m")
+    summary = render_objects(sources_from_paths([meshes]), tmp_path / "out", CFG, progress=False)
+    assert len(summary.done) == 3 and not summary.failed
+    with Shard(tmp_path / "out" / "obj0.h5") as s:
+        assert s.n_views == 13 and s.view_ids[0] == "0_0_0"
+        assert s.conventions == ["hyperpcr", "varley"]
+        pts = s.partial_points(0)
+        assert pts.dtype == np.float32 and len(pts) > 500
+        # partial points are on the sphere (radius 0.06, 1 m ahead), in the camera frame
+        T = s.camera_from_object(0)
+        assert np.abs(np.linalg.norm(pts - T[:3, 3], axis=1) - 0.06).max() < 2e-3
+        gt = s.surface_points()
+        assert gt.shape == (16384, 3)
+        assert s.grid("varley", "gt_filled", 0).sum() > s.grid("varley", "gt_surface", 0).sum() > 0
+        spec = s.grid_spec("varley", 0)
+        assert spec is not None and spec.convention == "varley"
+        assert s.flags()["varley_pass"].all()
+        assert s.config["renderer_used"] == "raycast"
+        assert len(s.mesh_sha256) == 64
+    # a second run skips complete shards
+    again = render_objects(sources_from_paths([meshes]), tmp_path / "out", CFG, progress=False)
+    assert len(again.skipped) == 3
+
+
+def test_corrupt_mesh_fails_alone(tmp_path: Path) -> None:
+    meshes = write_meshes(tmp_path / "m", n_good=2, corrupt=True)
+    summary = render_objects(sources_from_paths([meshes]), tmp_path / "out", CFG, progress=False)
+    assert [r.name for r in summary.done] == ["obj0", "obj1"]
+    assert [r.name for r in summary.failed] == ["broken"]
+    assert "broken.obj" in (summary.failed[0].error or "")
+    assert "FAILED broken" in summary.text()
+    assert not (tmp_path / "out" / "broken.h5").exists()
+    # the CLI exits non-zero and names the file
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "scdata.cli.main",
+            "render",
+            str(meshes),
+            "--out",
+            str(tmp_path / "o2"),
+            "--renderer",
+            "raycast",
+            "--views",
+            "every:200",
+            "--no-progress",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 1
+    assert "broken.obj" in proc.stdout and "2 done" in proc.stdout
+
+
+def test_config_change_is_not_silently_skipped(tmp_path: Path) -> None:
+    meshes = write_meshes(tmp_path / "m", n_good=1)
+    render_objects(sources_from_paths([meshes]), tmp_path / "out", CFG, progress=False)
+    other = RenderConfig(renderer="raycast", views="every:100", occupancy_resolution=48)
+    assert shard_status(tmp_path / "out" / "obj0.h5", other) == "stale"
+    s = render_objects(sources_from_paths([meshes]), tmp_path / "out", other, progress=False)
+    assert s.failed and "--force" in (s.failed[0].error or "")
+    s = render_objects(
+        sources_from_paths([meshes]), tmp_path / "out", other, force=True, progress=False
+    )
+    assert len(s.done) == 1
+
+
+def test_same_result_whatever_jobs(tmp_path: Path) -> None:
+    meshes = write_meshes(tmp_path / "m")
+    render_objects(sources_from_paths([meshes]), tmp_path / "a", CFG, jobs=1, progress=False)
+    render_objects(sources_from_paths([meshes]), tmp_path / "b", CFG, jobs=2, progress=False)
+    assert_same_shards(tmp_path / "a", tmp_path / "b")
+
+
+@pytest.mark.slow
+def test_killed_run_resumes_to_identical_shards(tmp_path: Path) -> None:
+    meshes = write_meshes(tmp_path / "m", n_good=4)
+    render_objects(sources_from_paths([meshes]), tmp_path / "ref", CFG, progress=False)
+    out = tmp_path / "killed"
+    cmd = [
+        sys.executable,
+        "-m",
+        "scdata.cli.main",
+        "render",
+        str(meshes),
+        "--out",
+        str(out),
+        "--renderer",
+        "raycast",
+        "--views",
+        "every:60",
+        "--occupancy-resolution",
+        "48",
+        "--no-progress",
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline and not list(out.glob("*.h5")):
+        time.sleep(0.02)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    # whatever is there with a final name is complete; temporaries never look complete
+    for p in out.glob("*"):
+        if p.suffix == ".h5":
+            assert is_complete_shard(p)
+    done_before = len(list(out.glob("*.h5")))
+    assert done_before < 4, "the run finished before it could be killed; make it longer"
+    assert subprocess.run(cmd, capture_output=True, timeout=300).returncode == 0
+    assert not list(out.glob("*.tmp-*"))
+    assert_same_shards(tmp_path / "ref", out)
