@@ -84,12 +84,40 @@ def sha256_file(path: str | os.PathLike[str], chunk: int = 1 << 20) -> str:
 
 @dataclass
 class ViewGrids:
-    """The per-view grids of one convention, for all views (arrays indexed by view)."""
+    """The per-view grids of one convention for all views, bit-packed (:func:`pack_grid`).
+
+    Each array is (V, ceil(n_voxels / 8)) uint8; row v is view v's grid. Packed in memory as on
+    disk, so a 726-view object holds 6 x 5.8 MB instead of 6 x 46 MB of booleans.
+    """
 
     specs: list[GridSpec | None]
-    partial_surface: NDArray[np.bool_]  # (V, 40, 40, 40)
-    gt_surface: NDArray[np.bool_]
-    gt_filled: NDArray[np.bool_]
+    partial_surface: NDArray[np.uint8]
+    gt_surface: NDArray[np.uint8]
+    gt_filled: NDArray[np.uint8]
+
+    @classmethod
+    def empty(cls, n_views: int, resolution: int = 40) -> ViewGrids:
+        nbytes = (resolution**3 + 7) // 8
+        return cls(
+            [None] * n_views,
+            np.zeros((n_views, nbytes), np.uint8),
+            np.zeros((n_views, nbytes), np.uint8),
+            np.zeros((n_views, nbytes), np.uint8),
+        )
+
+    def set(
+        self,
+        v: int,
+        spec: GridSpec | None,
+        partial_surface: NDArray[np.bool_],
+        gt_surface: NDArray[np.bool_],
+        gt_filled: NDArray[np.bool_],
+    ) -> None:
+        """Store view ``v``'s boolean grids (packed) and placement."""
+        self.specs[v] = spec
+        self.partial_surface[v] = pack_grid(partial_surface)
+        self.gt_surface[v] = pack_grid(gt_surface)
+        self.gt_filled[v] = pack_grid(gt_filled)
 
 
 @dataclass
@@ -232,11 +260,14 @@ def write_shard(path: str | os.PathLike[str], c: ShardContent) -> Path:
                 g.attrs["packing"] = "numpy.packbits of the C-order (x slowest) boolean grid"
                 nbytes = (int(np.prod(shape)) + 7) // 8
                 for kind in GRID_KINDS:
-                    arr = getattr(vg, kind)
-                    packed = np.zeros((V, nbytes), dtype=np.uint8)
-                    for v in range(V):
-                        packed[v] = pack_grid(arr[v])
-                    g.create_dataset(kind, data=packed, chunks=(min(V, 64), nbytes), **_COMPRESSION)
+                    packed = np.asarray(getattr(vg, kind), dtype=np.uint8)
+                    if packed.shape != (V, nbytes):
+                        raise ValueError(
+                            f"{final}: grids/{conv}/{kind} has shape {packed.shape}, expected {(V, nbytes)}"
+                        )
+                    g.create_dataset(
+                        kind, data=packed, chunks=(max(1, min(V, 64)), nbytes), **_COMPRESSION
+                    )
                 nan3 = (np.nan, np.nan, np.nan)
                 g.create_dataset(
                     "origin",

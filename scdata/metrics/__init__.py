@@ -1,0 +1,76 @@
+"""scdata.metrics: pure metric functions (numpy in, small dataclasses out).
+
+Points (``scdata.metrics.points``): :func:`directional_terms`, :func:`chamfer_l1`,
+:func:`chamfer_l2`, :func:`fscore`, :func:`hausdorff`, and :func:`point_metrics` (all of them from
+one pair of KD-tree queries: the fast path for scoring). Voxels (``scdata.metrics.voxels``):
+:func:`jaccard` (with voxel precision / recall, empty-union flag), :func:`voxelize_points`.
+Statistics (``scdata.metrics.stats``): :func:`summarize`, :func:`bootstrap_ci`,
+:func:`paired_compare`. Confidence (``scdata.metrics.confidence``):
+:func:`precision_confidence_curve`, :func:`calibration`, :func:`save_confidence_plots`.
+
+Units are those of the inputs; nothing is scaled by 1000. Formulas and how other codebases name
+them: docs/METRICS.md.
+"""
+
+from __future__ import annotations
+
+from scdata.metrics.confidence import (
+    Calibration,
+    PrecisionCurve,
+    calibration,
+    precision_confidence_curve,
+    save_confidence_plots,
+)
+from scdata.metrics.points import (
+    DEFAULT_TAUS,
+    DirectionalTerms,
+    FScore,
+    Hausdorff,
+    PointScores,
+    as_points,
+    chamfer_l1,
+    chamfer_l2,
+    directional_terms,
+    fscore,
+    hausdorff,
+    nn_sq_distances,
+    point_metrics,
+)
+from scdata.metrics.stats import (
+    PairedComparison,
+    Summary,
+    bootstrap_ci,
+    paired_compare,
+    summarize,
+)
+from scdata.metrics.voxels import VoxelScores, binarize, jaccard, voxelize_points
+
+__all__ = [
+    "DEFAULT_TAUS",
+    "Calibration",
+    "DirectionalTerms",
+    "FScore",
+    "Hausdorff",
+    "PairedComparison",
+    "PointScores",
+    "PrecisionCurve",
+    "Summary",
+    "VoxelScores",
+    "as_points",
+    "binarize",
+    "bootstrap_ci",
+    "calibration",
+    "chamfer_l1",
+    "chamfer_l2",
+    "directional_terms",
+    "fscore",
+    "hausdorff",
+    "jaccard",
+    "nn_sq_distances",
+    "paired_compare",
+    "point_metrics",
+    "precision_confidence_curve",
+    "save_confidence_plots",
+    "summarize",
+    "voxelize_points",
+]

@@ -98,8 +98,9 @@ def solid_occupancy(
     if method == "auto":
         method = "raycast_parity" if mesh.is_watertight else "winding_number"
     if method == "raycast_parity":
-        import open3d as o3d
+        import open3d
 
+        o3d: Any = open3d
         scene = o3d.t.geometry.RaycastingScene()
         scene.add_triangles(
             o3d.core.Tensor(V.astype(np.float32)), o3d.core.Tensor(F.astype(np.uint32))
@@ -178,3 +179,34 @@ def gt_surface_in_camera(
     gt: ObjectGroundTruth, camera_from_object: NDArray[np.float64]
 ) -> NDArray[np.float64]:
     return transform_points(camera_from_object, gt.surface_points)
+
+
+@dataclass(frozen=True)
+class ViewRecord:
+    """Everything the ground truth gives one view: grids per convention and Varley's flag."""
+
+    grids: dict[str, ViewGroundTruth]
+    varley_pass: bool
+    partial_voxels: int
+    partial_in_gt: float
+
+
+def view_record(
+    partial_camera: NDArray[np.float32],
+    gt: ObjectGroundTruth,
+    camera_from_object: NDArray[np.float64],
+    conventions: tuple[str, ...] | list[str],
+    resolution: int = 40,
+) -> ViewRecord:
+    """The grids of every convention in ``conventions`` for one view, and Varley's view filter
+    (computed on the varley grids, whether or not ``varley`` is among the stored conventions)."""
+    gt_cam = gt_surface_in_camera(gt, camera_from_object)
+    grids = {
+        c: view_grids(c, partial_camera, gt_cam, gt, camera_from_object, resolution)
+        for c in conventions
+    }
+    vg = grids.get("varley") or view_grids(
+        "varley", partial_camera, gt_cam, gt, camera_from_object, resolution
+    )
+    ok, n, inside = varley_filter(vg.partial_surface, vg.gt_filled)
+    return ViewRecord(grids, ok, n, inside)

@@ -15,6 +15,7 @@ import os
 import time
 import zlib
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -33,12 +34,7 @@ from scdata.mesh import (
     object_name_for,
 )
 from scdata.render.backends import DepthRenderer, create_renderer, describe_choice
-from scdata.render.groundtruth import (
-    gt_surface_in_camera,
-    object_ground_truth,
-    varley_filter,
-    view_grids,
-)
+from scdata.render.groundtruth import object_ground_truth, view_record
 from scdata.render.noise import NoiseConfig, apply_depth_noise
 from scdata.shard import (
     Shard,
@@ -228,51 +224,51 @@ def render_object(
     partials: list[NDArray[np.float32]] = []
     cfo = np.zeros((V, 4, 4))
     wfo = np.zeros((V, 4, 4))
-    grids = {
-        c: ViewGrids(
-            [],
-            np.zeros((V, res, res, res), bool),
-            np.zeros((V, res, res, res), bool),
-            np.zeros((V, res, res, res), bool),
-        )
-        for c in config.conventions
-    }
+    grids = {c: ViewGrids.empty(V, res) for c in config.conventions}
     vpass = np.zeros(V, bool)
     pvox = np.zeros(V, np.int32)
     pin = np.zeros(V, np.float32)
     noise_rngs = [np.random.default_rng(s) for s in noise_ss.spawn(V)] if config.noise else []
-    for i, view in enumerate(vs):
-        wfo[i] = view.world_from_object
-        cfo[i] = np.linalg.inv(cam_pose) @ wfo[i]
-        t0 = time.perf_counter()
-        depth = renderer.render_depth(cfo[i])
+
+    def products(i: int, depth: NDArray[np.float32]) -> tuple[float, float]:
+        """Everything made from one view's depth image; fills row ``i`` of the arrays."""
         t1 = time.perf_counter()
         if config.noise is not None:
             depth = apply_depth_noise(depth, K.fx, config.noise, noise_rngs[i])
         pts = backproject_depth(depth, K)
         t2 = time.perf_counter()
-        partials.append(pts)
-        gt_cam = gt_surface_in_camera(gt, cfo[i])
-        for c in config.conventions:
-            vg = view_grids(c, pts, gt_cam, gt, cfo[i], res)
-            g = grids[c]
-            g.specs.append(vg.spec)
-            g.partial_surface[i], g.gt_surface[i], g.gt_filled[i] = (
-                vg.partial_surface,
-                vg.gt_surface,
-                vg.gt_filled,
-            )
-            if c == "varley":
-                vpass[i], pvox[i], pin[i] = varley_filter(vg.partial_surface, vg.gt_filled)
-        if "varley" not in config.conventions:
-            vg = view_grids("varley", pts, gt_cam, gt, cfo[i], res)
-            vpass[i], pvox[i], pin[i] = varley_filter(vg.partial_surface, vg.gt_filled)
-        t3 = time.perf_counter()
-        t.render_s += t1 - t0
-        t.backproject_s += t2 - t1
-        t.ground_truth_views_s += t3 - t2
-        if on_view is not None:
-            on_view()
+        partials[i] = pts
+        rec = view_record(pts, gt, cfo[i], config.conventions, res)
+        for c, vg in rec.grids.items():
+            grids[c].set(i, vg.spec, vg.partial_surface, vg.gt_surface, vg.gt_filled)
+        vpass[i], pvox[i], pin[i] = rec.varley_pass, rec.partial_voxels, rec.partial_in_gt
+        return t2 - t1, time.perf_counter() - t2
+
+    partials.extend([np.zeros((0, 3), np.float32)] * V)
+    # Pipelining: one helper thread turns view i's depth into points and grids while this
+    # thread renders view i + 1 (numpy / scipy release the GIL). Every view writes only its
+    # own rows, so the result does not depend on the timing.
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        pending: Future[tuple[float, float]] | None = None
+        for i, view in enumerate(vs):
+            wfo[i] = view.world_from_object
+            cfo[i] = np.linalg.inv(cam_pose) @ wfo[i]
+            t0 = time.perf_counter()
+            depth = renderer.render_depth(cfo[i])
+            t.render_s += time.perf_counter() - t0
+            if pending is not None:
+                bp, gv = pending.result()
+                t.backproject_s += bp
+                t.ground_truth_views_s += gv
+                if on_view is not None:
+                    on_view()
+            pending = pool.submit(products, i, depth)
+        if pending is not None:
+            bp, gv = pending.result()
+            t.backproject_s += bp
+            t.ground_truth_views_s += gv
+            if on_view is not None:
+                on_view()
 
     content = ShardContent(
         object_name=src.name,

@@ -1,0 +1,179 @@
+"""Split reader throughput and memory: sequential and random access on a synthesised split.
+
+    python benchmarks/bench_reader.py                  # 100k samples, 2,048 points each
+    python benchmarks/bench_reader.py --samples 20000  # quicker
+
+Writes a split file with the real writer (:func:`scdata.splits.writer.write_split_file`) from
+synthetic objects (726 views each, three conventions of sparse 40^3 grids), then, each in a fresh
+process so peak memory is the reader's own: sequential iteration (``iter_chunks``), random
+access (``split[i]``), with all grids (3 conventions x 3 kinds), one convention's 3 grids, and no grids, and peak RSS for the full split and a
+split a tenth the size (flat memory: the two peaks should be close). Targets (2 cores):
+sequential >= 5,000 samples/s, random >= 1,000 samples/s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+VIEWS = 726
+CONVS = ("varley", "hyperpcr", "hyperpcr_partial")
+
+
+def blocks(n_objects: int, n_points: int, seed: int = 0) -> Iterator[object]:
+    from scdata.grids import GridSpec, pack_grid
+    from scdata.shard import GRID_KINDS
+    from scdata.splits.writer import ObjectBlock
+
+    rng = np.random.default_rng(seed)
+    for m in range(n_objects):
+        base = rng.normal(size=(n_points * 4, 3)).astype(np.float32) * 0.05
+        spec = GridSpec((-0.1, -0.1, -0.1), 0.005)
+        grid = pack_grid(spec.voxelize(base))  # sparse, like a real surface grid
+        pts = np.concatenate(
+            [
+                base[rng.integers(0, len(base), n_points)] + np.float32(v * 1e-4)
+                for v in range(VIEWS)
+            ]
+        )
+        packed = {(c, k): np.tile(grid, (VIEWS, 1)) for c in CONVS for k in GRID_KINDS}
+        yield ObjectBlock(
+            name=f"obj_{m:04d}",
+            source="synthetic",
+            mesh_sha256=f"{m:064d}",
+            shard_file=f"obj_{m:04d}.h5",
+            shard_sha256="",
+            intrinsics=np.array([554.4, 554.4, 320, 240, 640, 480, 0.1, 100.0]),
+            sample_ids=[f"obj_{m:04d}/{v}_0_0" for v in range(VIEWS)],
+            view_index=np.zeros((VIEWS, 3), np.int16),
+            view_angles=np.zeros((VIEWS, 3)),
+            camera_from_object=np.tile(np.eye(4), (VIEWS, 1, 1)),
+            counts=np.full(VIEWS, n_points, np.int64),
+            partial_points=pts,
+            gt_points=base[:16384].copy(),
+            flags={"varley_pass": np.ones(VIEWS, bool)},
+            packed_grids=packed,
+            origin={c: np.zeros((VIEWS, 3)) for c in CONVS},
+            voxel_size={c: np.full(VIEWS, 0.005) for c in CONVS},
+            grid_attrs={
+                c: {"convention": c, "shape": [40, 40, 40], "out_of_bounds": "drop"} for c in CONVS
+            },
+        )
+
+
+def synthesise(path: Path, n_samples: int, n_points: int) -> None:
+    from scdata.splits.writer import write_split_file
+
+    n_obj = max(1, round(n_samples / VIEWS))
+    N = n_obj * VIEWS
+    gt = min(16384, n_points * 4)
+    write_split_file(
+        path,
+        "train_views",
+        blocks(n_obj, n_points),  # type: ignore[arg-type]
+        (N, N * n_points, n_obj * gt, n_obj),
+        CONVS,
+        ["varley_pass"],
+        {},
+    )
+
+
+def _peak_rss_mb() -> float:
+    # VmHWM is this process's own peak (ru_maxrss would include the parent's, kept over exec).
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return float(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def measure(path: str, mode: str, grids: str, seconds: float) -> dict[str, float]:
+    from scdata.shard import GRID_KINDS
+    from scdata.splits import open_split
+
+    sel: object = {"all": "all", "none": None}.get(grids, [(grids, k) for k in GRID_KINDS])
+    split = open_split(path, grids=sel, n_points=2048)  # type: ignore[arg-type]
+    n = len(split)
+    t0 = time.perf_counter()
+    count = 0
+    if mode == "sequential":
+        for chunk in split.iter_chunks(256):
+            count += len(chunk)
+            if time.perf_counter() - t0 > seconds:
+                break
+    else:
+        rng = np.random.default_rng(0)
+        while time.perf_counter() - t0 < seconds:
+            for i in rng.integers(0, n, 100):
+                _ = split[int(i)]
+            count += 100
+    dt = time.perf_counter() - t0
+    rss_mb = _peak_rss_mb()
+    return {"samples_per_s": count / dt, "samples": count, "peak_rss_mb": rss_mb}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--samples", type=int, default=100_000)
+    ap.add_argument("--points", type=int, default=2048)
+    ap.add_argument("--seconds", type=float, default=8.0, help="time per measurement")
+    ap.add_argument("--dir", default=None, help="folder for the synthetic split (default: temp)")
+    ap.add_argument("--_child", nargs=4, help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a._child:
+        path, mode, grids, secs = a._child
+        print(json.dumps(measure(path, mode, grids, float(secs))))
+        return
+    d = Path(a.dir or tempfile.mkdtemp(prefix="scdata_bench_"))
+    d.mkdir(parents=True, exist_ok=True)
+    big, small = d / "big.h5", d / "small.h5"
+    for p, n in ((big, a.samples), (small, a.samples // 10)):
+        if not p.exists():
+            t = time.perf_counter()
+            synthesise(p, n, a.points)
+            print(
+                f"wrote {p.name}: ~{n} samples x {a.points} points, {p.stat().st_size / 1e9:.2f} GB "
+                f"in {time.perf_counter() - t:.0f} s"
+            )
+
+    def child(path: Path, mode: str, grids: str) -> dict[str, float]:
+        cmd = [sys.executable, __file__, "--_child", str(path), mode, grids, str(a.seconds)]
+        out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+        return dict(json.loads(out.strip().splitlines()[-1]))
+
+    print(f"{'split':>7s} {'mode':>10s} {'grids':>6s} {'samples/s':>10s} {'peak RSS MB':>12s}")
+    res = {}
+    for path, label in ((big, "full"), (small, "tenth")):
+        for mode in ("sequential", "random"):
+            for grids in ("all", "varley", "none"):
+                if label == "tenth" and grids != "all":
+                    continue
+                r = child(path, mode, grids)
+                res[label, mode, grids] = r
+                print(
+                    f"{label:>7s} {mode:>10s} {grids:>6s} {r['samples_per_s']:10.0f} "
+                    f"{r['peak_rss_mb']:12.0f}"
+                )
+    seq = res["full", "sequential", "all"]["samples_per_s"]
+    rnd = res["full", "random", "all"]["samples_per_s"]
+    print(f"sequential / target 5000: {seq / 5000:.2f}; random / target 1000: {rnd / 1000:.2f}")
+    ratio = (
+        res["full", "random", "all"]["peak_rss_mb"] / res["tenth", "random", "all"]["peak_rss_mb"]
+    )
+    print(f"peak RSS full split / tenth-size split (random, all grids): {ratio:.2f}")
+    print(f"(files kept in {d})")
+
+
+if __name__ == "__main__":
+    main()

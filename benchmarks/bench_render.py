@@ -1,0 +1,130 @@
+"""Render-pipeline throughput: the whole 726-view job against the bare renderer, per backend.
+
+    python benchmarks/bench_render.py [--views protocol] [--backends osmesa,egl,raycast]
+
+For each backend (each in its own process: one GL platform per process) and each mesh (a 50k-
+face torus-knot-like mesh and, when ../shared/ycb exists, a 16k-face real scan), it reports:
+bare depth renders/s (one renderer, new pose per frame), the whole job's views/s (render,
+back-projection, ground truth, shard write), the job / bare ratio, the time split, peak
+memory of the worker process and MB per shard. All figures in one table from one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import trimesh
+
+HERE = Path(__file__).resolve().parent
+YCB = HERE.parent.parent / "shared" / "ycb" / "006_mustard_bottle_textured.obj"
+
+
+def make_50k_mesh(path: Path) -> Path:
+    """A 50,000-face torus (250 x 100 sections), 0.18 m across, written as PLY."""
+    m = trimesh.creation.torus(
+        major_radius=0.065, minor_radius=0.025, major_sections=250, minor_sections=100
+    )
+    m.export(path)
+    return path
+
+
+def worker(backend: str, mesh_path: str, views: str, out_dir: str) -> dict[str, object]:
+    from scdata.render.backends import create_renderer
+    from scdata.render.pipeline import ObjectSource, RenderConfig, load_source, render_object
+    from scdata.shard import write_shard
+    from scdata.views import view_set_from_spec
+
+    cfg = RenderConfig(renderer=backend, views=views)
+    src = ObjectSource(Path(mesh_path).stem, path=mesh_path)
+    renderer = create_renderer(backend, cfg.intrinsics)
+    vs = view_set_from_spec(views)
+    lm = load_source(src, cfg.load)
+    renderer.set_mesh(lm.mesh)
+    poses = [v.camera_from_object(cfg.camera_position) for v in vs]
+    renderer.render_depth(poses[0])  # warm-up
+    t0 = time.perf_counter()
+    for T in poses:
+        renderer.render_depth(T)
+    bare = len(poses) / (time.perf_counter() - t0)
+
+    t0 = time.perf_counter()
+    content, t = render_object(src, cfg, renderer, vs)
+    t1 = time.perf_counter()
+    path = write_shard(Path(out_dir) / f"{src.name}.h5", content)
+    t.write_s = time.perf_counter() - t1
+    total = time.perf_counter() - t0
+    return {
+        "backend": renderer.name,
+        "mesh": f"{src.name} ({len(lm.mesh.faces)} faces)",
+        "views": len(vs),
+        "bare_views_per_s": bare,
+        "job_views_per_s": len(vs) / total,
+        "job_s": total,
+        "split_s": {k: round(v, 2) for k, v in vars(t).items()},
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "shard_mb": os.path.getsize(path) / 1e6,
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--views", default="protocol")
+    ap.add_argument("--backends", default="osmesa,egl,raycast")
+    ap.add_argument("--worker", nargs=3, metavar=("BACKEND", "MESH", "OUT"), help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.worker:
+        print(json.dumps(worker(args.worker[0], args.worker[1], args.views, args.worker[2])))
+        return
+    with tempfile.TemporaryDirectory() as tmp:
+        meshes = [make_50k_mesh(Path(tmp) / "torus50k.ply")]
+        if YCB.exists():
+            meshes.append(YCB)
+        rows = []
+        for backend in args.backends.split(","):
+            for mesh in meshes:
+                proc = subprocess.run(
+                    [
+                        sys.executable,
+                        __file__,
+                        "--views",
+                        args.views,
+                        "--worker",
+                        backend,
+                        str(mesh),
+                        tmp,
+                    ],
+                    capture_output=True,
+                    text=True,
+                )
+                if proc.returncode != 0:
+                    print(
+                        f"{backend} on {mesh.name}: failed: {proc.stderr.strip().splitlines()[-1:]}"
+                    )
+                    continue
+                rows.append(json.loads(proc.stdout.strip().splitlines()[-1]))
+    print(f"\nrender benchmark, {os.cpu_count()} CPUs, views={args.views}\n")
+    print(
+        "| backend | mesh | views | bare views/s | job views/s | job/bare | job s | render | backproject | GT object | GT views | write | peak RSS MB | shard MB |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        s = r["split_s"]
+        assert isinstance(s, dict)
+        print(
+            f"| {r['backend']} | {r['mesh']} | {r['views']} | {r['bare_views_per_s']:.1f} | {r['job_views_per_s']:.1f} | "
+            f"{float(r['job_views_per_s']) / float(r['bare_views_per_s']):.2f} | {r['job_s']:.1f} | {s['render_s']} | "
+            f"{s['backproject_s']} | {s['ground_truth_object_s']} | {s['ground_truth_views_s']} | {s['write_s']} | "
+            f"{r['peak_rss_mb']:.0f} | {r['shard_mb']:.1f} |"
+        )
+
+
+if __name__ == "__main__":
+    main()

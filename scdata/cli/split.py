@@ -1,0 +1,89 @@
+"""``scdata split SHARDS --out DIR``: assign objects and views to the four splits and write them."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+
+def add_parser(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "split",
+        help="assign objects/views to train_views, holdout_views, holdout_models, val",
+        description=(
+            "Write train_views.h5, holdout_views.h5, holdout_models.h5, val.h5, manifest.json, "
+            "split.json and split.yaml into --out. See docs/SPLITS.md."
+        ),
+    )
+    p.add_argument("shards", help="folder of shard files (*.h5)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--seed", type=int, default=0, help="split seed (default 0)")
+    p.add_argument(
+        "--list",
+        dest="list_file",
+        default=None,
+        help="split list: USN-style YAML of object names or the four-key JSON",
+    )
+    p.add_argument(
+        "--holdout-fraction",
+        type=float,
+        default=0.25,
+        help="share of objects held out (all views) when no list names them (default 0.25)",
+    )
+    p.add_argument(
+        "--train-view-fraction",
+        type=float,
+        default=0.8,
+        help="share of a training object's views in train_views (default 0.8)",
+    )
+    p.add_argument(
+        "--val-objects",
+        type=int,
+        default=4,
+        help="training objects whose views all go to val (default 4)",
+    )
+    p.add_argument(
+        "--apply-varley-filter",
+        action="store_true",
+        help="exclude views failing Varley's filter (listed as excluded in the manifest)",
+    )
+    p.add_argument(
+        "--allow-duplicates",
+        action="store_true",
+        help="accept the same mesh (same content hash) under two names",
+    )
+    p.add_argument(
+        "--conventions",
+        default=None,
+        help="comma-separated grid conventions to copy (default: all the shards share)",
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from scdata.shard import ShardError
+    from scdata.splits.assign import SplitConfig, SplitError
+    from scdata.splits.writer import make_splits
+
+    try:
+        cfg = SplitConfig(
+            seed=args.seed,
+            holdout_fraction=args.holdout_fraction,
+            train_view_fraction=args.train_view_fraction,
+            n_val_objects=args.val_objects,
+            apply_varley_filter=args.apply_varley_filter,
+            allow_duplicates=args.allow_duplicates,
+        )
+        convs = args.conventions.split(",") if args.conventions else None
+        manifest = make_splits(args.shards, args.out, cfg, args.list_file, convs)
+    except (SplitError, ShardError) as e:
+        print(f"scdata split: error: {e}", file=sys.stderr)
+        return 1
+    import json
+
+    m = json.loads(manifest.read_text())
+    for s, meta in m["splits"].items():
+        print(f"{s:15s} {meta['n_samples']:8d} samples  {meta['n_objects']:5d} objects")
+    print(f"excluded: {len(m['excluded'])}; manifest: {manifest}")
+    return 0

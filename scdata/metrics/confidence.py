@@ -1,0 +1,275 @@
+"""Confidence-aware scores: precision of kept points vs. confidence, occupancy calibration.
+
+Precision-vs-confidence curve (for completions with a per-point confidence)
+    For a threshold ``t`` the *kept* points are those with ``confidence >= t``;
+    ``precision(t)`` = share of kept points closer than ``tau`` (Euclidean, input units,
+    strictly less, as in :func:`scdata.metrics.fscore`) to the ground truth, NaN when none is
+    kept; ``fraction_kept(t)`` = kept / all. A useful confidence makes precision rise as the
+    threshold rises (as fewer points are kept).
+
+    ``area`` = the trapezoidal integral of precision over fraction kept, divided by the span of
+    fraction kept the curve covers (thresholds keeping nothing are left out). It is therefore the
+    *mean precision over the covered range of fraction kept*: a flat curve at ``p`` has area
+    ``p``; compare it with ``precision_all`` (every point kept), which is what an uninformative
+    confidence achieves. With the default thresholds (every distinct confidence value) the curve
+    is exact and covers fraction kept from (points with the top confidence) / N to 1.
+
+Calibration of occupancy probabilities (reliability diagram, ECE)
+    ``n_bins`` equal-width bins on ``[0, 1]``; a probability ``p`` falls in bin
+    ``min(floor(p * n_bins), n_bins - 1)`` (so bins are ``[i/n, (i+1)/n)``, the last one closed).
+    Per bin: mean predicted probability, observed frequency of ground-truth occupancy, count.
+    ``ECE = sum_b (count_b / N) * |mean_predicted_b - observed_b|`` over non-empty bins.
+    :class:`Calibration` keeps the per-bin sums, so calibrations of many samples combine exactly
+    (:meth:`Calibration.combine`) into the pooled one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from scdata.metrics.points import _nn_sq, as_points
+from scdata.metrics.voxels import binarize
+
+DEFAULT_N_BINS = 10
+
+
+# -- precision vs confidence ------------------------------------------------------------------
+@dataclass(frozen=True)
+class PrecisionCurve:
+    """Precision of kept points as the confidence threshold rises (see module docstring)."""
+
+    thresholds: NDArray[np.float64]  # ascending
+    precision: NDArray[np.float64]  # NaN where nothing is kept
+    fraction_kept: NDArray[np.float64]  # descending
+    n_kept: NDArray[np.int64]
+    tau: float
+    area: float
+    precision_all: float  # precision with every point kept
+
+
+def precision_confidence_curve(
+    points: ArrayLike,
+    confidence: ArrayLike,
+    gt: ArrayLike,
+    tau: float,
+    thresholds: ArrayLike | None = None,
+) -> PrecisionCurve:
+    """Precision of the points with ``confidence >= t`` for each threshold ``t``.
+
+    ``thresholds`` default: every distinct confidence value (the exact curve). ``tau`` is a
+    Euclidean distance in the units of ``points`` / ``gt``.
+    """
+    p = as_points(points, "points")
+    g = as_points(gt, "gt")
+    c = np.asarray(confidence)
+    if not (np.issubdtype(c.dtype, np.floating) or np.issubdtype(c.dtype, np.integer)):
+        raise ValueError(f"confidence: expected numbers, got dtype {c.dtype}")
+    c = c.astype(np.float64)
+    if c.shape != (len(p),):
+        raise ValueError(f"confidence: expected shape ({len(p)},) to match points, got {c.shape}")
+    if not np.isfinite(c).all():
+        raise ValueError("confidence: contains NaN or inf")
+    if not (np.isfinite(tau) and tau > 0):
+        raise ValueError(f"tau must be a positive finite distance, got {tau}")
+    if thresholds is None:
+        t = np.unique(c)
+    else:
+        t = np.sort(np.asarray(thresholds, dtype=np.float64).ravel())
+        if t.size == 0 or not np.isfinite(t).all():
+            raise ValueError("thresholds: expected a non-empty array of finite numbers")
+
+    hit = np.sqrt(_nn_sq(p, g)) < tau
+    order = np.argsort(c, kind="stable")
+    c_sorted, hit_sorted = c[order], hit[order]
+    # hits_from[i] = number of hits among the points sorted at positions >= i.
+    hits_from = np.concatenate([np.cumsum(hit_sorted[::-1])[::-1], [0]])
+    first = np.searchsorted(c_sorted, t, side="left")  # first kept position: c >= t
+    n_kept = (len(c) - first).astype(np.int64)
+    kept_hits = hits_from[first]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        precision = np.where(n_kept > 0, kept_hits / np.maximum(n_kept, 1), np.nan)
+    fraction = n_kept / len(c)
+    return PrecisionCurve(
+        thresholds=t,
+        precision=precision.astype(np.float64),
+        fraction_kept=fraction.astype(np.float64),
+        n_kept=n_kept,
+        tau=float(tau),
+        area=_curve_area(fraction, precision),
+        precision_all=float(hit.mean()),
+    )
+
+
+def _curve_area(fraction: NDArray[np.float64], precision: NDArray[np.float64]) -> float:
+    ok = ~np.isnan(precision)
+    f, pr = fraction[ok], precision[ok]
+    if len(f) == 0:
+        return float("nan")
+    order = np.argsort(f, kind="stable")
+    f, pr = f[order], pr[order]
+    span = float(f[-1] - f[0])
+    if span <= 0:
+        return float(pr.mean())
+    # Trapezoid by hand: np.trapezoid needs numpy >= 2, the project supports 1.24+.
+    return float(np.sum(np.diff(f) * (pr[1:] + pr[:-1]) * 0.5) / span)
+
+
+# -- calibration ------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Calibration:
+    """Reliability-diagram bins of occupancy probabilities (equal width on [0, 1]).
+
+    Keeps per-bin sums (``count``, ``sum_predicted``, ``sum_observed``) so that several
+    calibrations combine exactly; ``mean_predicted``, ``observed_frequency`` (NaN for empty
+    bins) and ``ece`` derive from them.
+    """
+
+    bin_edges: NDArray[np.float64]
+    count: NDArray[np.int64]
+    sum_predicted: NDArray[np.float64]
+    sum_observed: NDArray[np.float64]
+
+    @property
+    def n(self) -> int:
+        return int(self.count.sum())
+
+    @property
+    def mean_predicted(self) -> NDArray[np.float64]:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(self.count > 0, self.sum_predicted / self.count, np.nan)
+
+    @property
+    def observed_frequency(self) -> NDArray[np.float64]:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(self.count > 0, self.sum_observed / self.count, np.nan)
+
+    @property
+    def ece(self) -> float:
+        """Expected calibration error: count-weighted mean |mean predicted - observed|."""
+        n = self.n
+        if n == 0:
+            return float("nan")
+        ok = self.count > 0
+        gap = np.abs(self.sum_predicted[ok] - self.sum_observed[ok]) / self.count[ok]
+        return float((self.count[ok] * gap).sum() / n)
+
+    @classmethod
+    def combine(cls, parts: Iterable[Calibration]) -> Calibration:
+        """Pool calibrations with the same bins (exactly as if computed on all voxels at once)."""
+        items = list(parts)
+        if not items:
+            raise ValueError("Calibration.combine: nothing to combine")
+        edges = items[0].bin_edges
+        for c in items[1:]:
+            if c.bin_edges.shape != edges.shape or not np.array_equal(c.bin_edges, edges):
+                raise ValueError("Calibration.combine: calibrations have different bins")
+        return cls(
+            edges,
+            np.sum([c.count for c in items], axis=0).astype(np.int64),
+            np.sum([c.sum_predicted for c in items], axis=0).astype(np.float64),
+            np.sum([c.sum_observed for c in items], axis=0).astype(np.float64),
+        )
+
+
+def calibration(
+    probabilities: ArrayLike, occupied: ArrayLike, n_bins: int = DEFAULT_N_BINS
+) -> Calibration:
+    """Calibration of predicted occupancy ``probabilities`` against ground truth ``occupied``.
+
+    Both arrays must have the same shape (e.g. two 40^3 grids in one convention). Probabilities
+    must be finite and in [0, 1]; ``occupied`` boolean or 0/1.
+    """
+    if int(n_bins) < 1:
+        raise ValueError(f"n_bins must be >= 1, got {n_bins}")
+    n_bins = int(n_bins)
+    pr = np.asarray(probabilities)
+    if not np.issubdtype(pr.dtype, np.floating):
+        raise ValueError(f"probabilities: expected a floating array, got dtype {pr.dtype}")
+    binarize(pr, "probabilities")  # range / finiteness checks with a clear message
+    occ = binarize(occupied, "occupied")
+    if pr.shape != occ.shape:
+        raise ValueError(f"shapes differ: probabilities {pr.shape} vs occupied {occ.shape}")
+    p = pr.astype(np.float64).ravel()
+    o = occ.ravel().astype(np.float64)
+    b = np.minimum(np.floor(p * n_bins).astype(np.int64), n_bins - 1)
+    return Calibration(
+        bin_edges=np.linspace(0.0, 1.0, n_bins + 1),
+        count=np.bincount(b, minlength=n_bins).astype(np.int64),
+        sum_predicted=np.bincount(b, weights=p, minlength=n_bins).astype(np.float64),
+        sum_observed=np.bincount(b, weights=o, minlength=n_bins).astype(np.float64),
+    )
+
+
+# -- plots ------------------------------------------------------------------------------------
+def save_confidence_plots(
+    path: str | Path,
+    *,
+    calibration: Calibration | None = None,
+    curve: PrecisionCurve | None = None,
+    title: str = "",
+    dpi: int = 120,
+) -> Path:
+    """Save the reliability diagram and/or the precision curve side by side as one PNG.
+
+    Uses ``matplotlib.figure.Figure`` with the Agg canvas directly: no pyplot, no global state.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    panels: Sequence[str] = [
+        n for n, x in (("calibration", calibration), ("curve", curve)) if x is not None
+    ]
+    if not panels:
+        raise ValueError("save_confidence_plots: pass calibration=, curve= or both")
+    fig = Figure(figsize=(5.0 * len(panels), 4.5))
+    FigureCanvasAgg(fig)
+    axes: list[Any] = [fig.add_subplot(1, len(panels), i + 1) for i in range(len(panels))]
+    for ax, name in zip(axes, panels):
+        if name == "calibration" and calibration is not None:
+            _draw_reliability(ax, calibration)
+        elif curve is not None:
+            _draw_curve(ax, curve)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, format="png", dpi=dpi)
+    return out
+
+
+def _draw_reliability(ax: Any, cal: Calibration) -> None:
+    e = cal.bin_edges
+    width = np.diff(e)
+    obs = cal.observed_frequency
+    ok = cal.count > 0
+    ax.bar(e[:-1][ok], obs[ok], width=width[ok], align="edge", edgecolor="k", alpha=0.7,
+           label="observed frequency")  # fmt: skip
+    ax.plot([0, 1], [0, 1], "k--", lw=1, label="perfect calibration")
+    ax.plot(
+        cal.mean_predicted[ok], obs[ok], "o-", color="C1", label="bin: (mean predicted, observed)"
+    )
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1)
+    ax.set_xlabel("predicted occupancy probability")
+    ax.set_ylabel("observed occupancy frequency")
+    ax.set_title(f"reliability (ECE = {cal.ece:.4f}, n = {cal.n})")
+    ax.legend(loc="upper left", fontsize="small")
+
+
+def _draw_curve(ax: Any, curve: PrecisionCurve) -> None:
+    ok = ~np.isnan(curve.precision)
+    ax.plot(curve.fraction_kept[ok], curve.precision[ok], "-", color="C0", label="kept points")
+    ax.axhline(curve.precision_all, color="k", ls="--", lw=1, label="all points")
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel("fraction of points kept (confidence >= threshold)")
+    ax.set_ylabel(f"precision (distance < {curve.tau:g})")
+    ax.set_title(f"precision vs confidence (area = {curve.area:.4f})")
+    ax.legend(loc="lower left", fontsize="small")

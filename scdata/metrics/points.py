@@ -1,0 +1,355 @@
+"""Point-cloud metrics: directional NN terms, chamfer (L1 / L2), F-score, Hausdorff.
+
+Conventions (see docs/METRICS.md for the formulas and how other codebases name them):
+
+* ``d1`` = squared Euclidean distance from each *predicted* point to its nearest ground-truth
+  point; ``d2`` = the same from each *ground-truth* point to the prediction.
+* Every distance is in the units of the input coordinates (metres in the camera frame, or unit
+  cube units for normalised shapes). Nothing is multiplied by 1000: scale for display yourself.
+* Nearest neighbours come from pykdtree on **float64** copies of the inputs, so the squared
+  distances are exact float64 sums of squared coordinate differences (float32 inputs are
+  upcast first; their distances are those of the float32 coordinates, computed in float64).
+* Thresholds ``tau`` are Euclidean distances, compared as ``sqrt(d) < tau`` (strictly less, as
+  Tatarchenko et al. 2019 and PoinTr); never applied to squared distances.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Literal, overload
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+#: Default F-score threshold: 0.01 in the units of the inputs (PoinTr's tau on unit shapes).
+DEFAULT_TAUS: tuple[float, ...] = (0.01,)
+#: Default upper percentile for the robust Hausdorff distance.
+DEFAULT_HAUSDORFF_PERCENTILE = 95.0
+#: pykdtree leaf size: 32 measured faster than the default 16 on 16,384-point clouds.
+_LEAFSIZE = 32
+
+OnInvalid = Literal["raise", "nan"]
+
+
+# -- input checking ---------------------------------------------------------------------------
+def as_points(points: ArrayLike, name: str) -> NDArray[np.float64]:
+    """Check a point cloud and return it as a C-contiguous float64 ``(N, 3)`` array.
+
+    Raises ``ValueError`` naming ``name`` for a wrong shape, a non-numeric / boolean / complex
+    dtype, an empty cloud, or NaN / inf coordinates.
+    """
+    arr = np.asarray(points)
+    if arr.dtype == np.bool_ or not (
+        np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)
+    ):
+        raise ValueError(f"{name}: expected real numeric coordinates, got dtype {arr.dtype}")
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"{name}: points must have shape (N, 3), got {arr.shape}")
+    if arr.shape[0] == 0:
+        raise ValueError(f"{name}: the point cloud is empty")
+    out = np.ascontiguousarray(arr, dtype=np.float64)
+    if not np.isfinite(out).all():  # whole-array check first: 25x cheaper than per row
+        finite = np.isfinite(out).all(axis=1)
+        bad = int((~finite).sum())
+        raise ValueError(
+            f"{name}: {bad} of {len(out)} points have NaN or inf coordinates "
+            f"(first at row {int(np.argmin(finite))})"
+        )
+    return out
+
+
+def _as_taus(tau: float | Sequence[float], name: str = "tau") -> NDArray[np.float64]:
+    t = np.atleast_1d(np.asarray(tau, dtype=np.float64))
+    if t.ndim != 1 or t.size == 0:
+        raise ValueError(f"{name}: expected a number or a non-empty sequence, got {tau!r}")
+    if not (np.isfinite(t).all() and (t > 0).all()):
+        raise ValueError(f"{name}: thresholds must be positive finite distances, got {tau!r}")
+    return t
+
+
+# -- nearest neighbours -----------------------------------------------------------------------
+#: Cells per side of the coarse grid that orders points before KD-tree queries.
+_ORDER_CELLS = 16
+
+
+def _spatial_order(p: NDArray[np.float64]) -> NDArray[np.intp]:
+    """A permutation that groups points by coarse cell (16^3, row-major).
+
+    Only a performance device: querying a KD-tree in this order keeps consecutive queries in the
+    same tree branches (cache-friendly), which measured ~12% faster on 16,384-point clouds than
+    random (e.g. farthest-point-sampled) order, cost of the sort included. Results are unchanged.
+    The box comes from a subsample (cheap); points outside it are clipped into border cells.
+    """
+    sub = p[:: max(1, len(p) // 256)]
+    lo = sub.min(axis=0)
+    ext = float((sub.max(axis=0) - lo).max())
+    scale = _ORDER_CELLS / ext if ext > 0 else 0.0
+    if not np.isfinite(scale) or scale == 0.0:  # degenerate (or subnormal-sized) box
+        return np.arange(len(p))
+    with np.errstate(over="ignore"):  # far outliers overflow to inf, then clip to the border
+        q = np.clip((p - lo) * scale, 0, _ORDER_CELLS - 1).astype(np.int16)
+    key = (q[:, 0] * _ORDER_CELLS + q[:, 1]) * _ORDER_CELLS + q[:, 2]  # < 4096: fits int16
+    return np.argsort(key, kind="stable")  # radix sort for int16 keys
+
+
+def _nn_sq(query: NDArray[np.float64], reference: NDArray[np.float64]) -> NDArray[np.float64]:
+    from pykdtree.kdtree import KDTree  # light, but keep module import free of C extensions
+
+    d, _ = KDTree(reference, leafsize=_LEAFSIZE).query(query, k=1, sqr_dists=True)
+    return np.asarray(d, dtype=np.float64)
+
+
+def _terms_unordered(
+    p: NDArray[np.float64], g: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.intp], NDArray[np.intp]]:
+    """d1 and d2 in spatially sorted point order, with the two permutations used.
+
+    ``d1[i]`` belongs to ``p[order_p[i]]``; aggregates (means, maxima, counts) need no unsorting.
+    """
+    op, og = _spatial_order(p), _spatial_order(g)
+    ps, gs = p[op], g[og]
+    return _nn_sq(ps, gs), _nn_sq(gs, ps), op, og
+
+
+def nn_sq_distances(query: ArrayLike, reference: ArrayLike) -> NDArray[np.float64]:
+    """Squared Euclidean distance from each ``query`` point to its nearest ``reference`` point.
+
+    Exact (float64 KD-tree, pykdtree; OpenMP threads follow ``OMP_NUM_THREADS``). Shape (N,).
+    """
+    return _nn_sq(as_points(query, "query"), as_points(reference, "reference"))
+
+
+@dataclass(frozen=True)
+class DirectionalTerms:
+    """Per-point squared NN distances: ``d1`` pred -> gt (shape (N,)), ``d2`` gt -> pred (M,)."""
+
+    d1: NDArray[np.float64]
+    d2: NDArray[np.float64]
+
+
+def directional_terms(pred: ArrayLike, gt: ArrayLike) -> DirectionalTerms:
+    """Both directional squared NN distance arrays, in the input point order (two KD-tree queries)."""
+    d1s, d2s, op, og = _terms_unordered(as_points(pred, "pred"), as_points(gt, "gt"))
+    d1, d2 = np.empty_like(d1s), np.empty_like(d2s)
+    d1[op], d2[og] = d1s, d2s
+    return DirectionalTerms(d1, d2)
+
+
+def _sqrt_terms(pred: ArrayLike, gt: ArrayLike) -> tuple[NDArray[np.float64], ...]:
+    """(d1, d2, sqrt d1, sqrt d2) in sorted order: enough for every aggregate metric."""
+    d1, d2, _, _ = _terms_unordered(as_points(pred, "pred"), as_points(gt, "gt"))
+    return d1, d2, np.sqrt(d1), np.sqrt(d2)
+
+
+# -- single metrics ---------------------------------------------------------------------------
+def chamfer_l1(pred: ArrayLike, gt: ArrayLike) -> float:
+    """CD-L1 (PCN, PoinTr): ``0.5 * (mean sqrt(d1) + mean sqrt(d2))``, in input units."""
+    _, _, s1, s2 = _sqrt_terms(pred, gt)
+    return _cd_l1(s1, s2)
+
+
+def chamfer_l2(pred: ArrayLike, gt: ArrayLike) -> float:
+    """CD-L2 (PoinTr): ``mean d1 + mean d2`` (squared distances, no 0.5), in input units squared."""
+    d1, d2, _, _ = _sqrt_terms(pred, gt)
+    return float(d1.mean() + d2.mean())
+
+
+@dataclass(frozen=True)
+class FScore:
+    """F-score at one Euclidean threshold ``tau`` (Tatarchenko et al. 2019).
+
+    ``precision`` = share of predicted points closer than ``tau`` to the ground truth,
+    ``recall`` = share of ground-truth points closer than ``tau`` to the prediction,
+    ``fscore`` = their harmonic mean (0 when both are 0).
+    """
+
+    tau: float
+    fscore: float
+    precision: float
+    recall: float
+
+
+@overload
+def fscore(pred: ArrayLike, gt: ArrayLike, tau: float) -> FScore: ...
+@overload
+def fscore(pred: ArrayLike, gt: ArrayLike, tau: Sequence[float]) -> tuple[FScore, ...]: ...
+def fscore(
+    pred: ArrayLike, gt: ArrayLike, tau: float | Sequence[float]
+) -> FScore | tuple[FScore, ...]:
+    """F-score at ``tau`` (a Euclidean distance in input units); a sequence gives one per tau."""
+    taus = _as_taus(tau)
+    _, _, s1, s2 = _sqrt_terms(pred, gt)
+    out = _fscores(s1, s2, taus)
+    return out if isinstance(tau, Sequence | np.ndarray) else out[0]
+
+
+@dataclass(frozen=True)
+class Hausdorff:
+    """Symmetric Hausdorff distance (Euclidean, input units).
+
+    ``max`` = max(max sqrt(d1), max sqrt(d2)); ``percentile_value`` = the maximum of the two
+    directional ``percentile``-th percentiles (numpy's linear interpolation).
+    """
+
+    max: float
+    percentile_value: float
+    percentile: float = DEFAULT_HAUSDORFF_PERCENTILE
+
+
+def hausdorff(
+    pred: ArrayLike, gt: ArrayLike, percentile: float = DEFAULT_HAUSDORFF_PERCENTILE
+) -> Hausdorff:
+    """Symmetric Hausdorff distance: the maximum and the ``percentile``-th percentile."""
+    _check_percentile(percentile)
+    _, _, s1, s2 = _sqrt_terms(pred, gt)
+    return _hausdorff(s1, s2, percentile)
+
+
+# -- everything at once -----------------------------------------------------------------------
+@dataclass(frozen=True)
+class PointScores:
+    """All point metrics of one prediction against one ground truth (input units, no x1000).
+
+    ``valid`` is False when the inputs were rejected (only with ``on_invalid="nan"``); every
+    number is then NaN and ``reason`` says why.
+    """
+
+    chamfer_l1: float
+    chamfer_l2: float
+    d1_mean: float  # mean squared distance pred -> gt
+    d2_mean: float  # mean squared distance gt -> pred
+    d1_l1_mean: float  # mean Euclidean distance pred -> gt
+    d2_l1_mean: float  # mean Euclidean distance gt -> pred
+    hausdorff: float
+    hausdorff_percentile: float
+    fscores: tuple[FScore, ...]
+    percentile: float = DEFAULT_HAUSDORFF_PERCENTILE
+    n_pred: int = 0
+    n_gt: int = 0
+    valid: bool = True
+    reason: str = ""
+
+    def as_dict(self) -> dict[str, float | int | bool | str]:
+        """Flat record for a CSV row: F-score columns are ``fscore@{tau:g}`` etc."""
+        d: dict[str, float | int | bool | str] = {
+            "chamfer_l1": self.chamfer_l1,
+            "chamfer_l2": self.chamfer_l2,
+            "d1_mean": self.d1_mean,
+            "d2_mean": self.d2_mean,
+            "d1_l1_mean": self.d1_l1_mean,
+            "d2_l1_mean": self.d2_l1_mean,
+            "hausdorff": self.hausdorff,
+            f"hausdorff_p{self.percentile:g}": self.hausdorff_percentile,
+        }
+        for f in self.fscores:
+            d[f"fscore@{f.tau:g}"] = f.fscore
+            d[f"precision@{f.tau:g}"] = f.precision
+            d[f"recall@{f.tau:g}"] = f.recall
+        d.update(
+            {"n_pred": self.n_pred, "n_gt": self.n_gt, "valid": self.valid, "reason": self.reason}
+        )
+        return d
+
+
+def point_metrics(
+    pred: ArrayLike,
+    gt: ArrayLike,
+    taus: float | Sequence[float] = DEFAULT_TAUS,
+    *,
+    percentile: float = DEFAULT_HAUSDORFF_PERCENTILE,
+    on_invalid: OnInvalid = "raise",
+) -> PointScores:
+    """Chamfer L1/L2, directional means, Hausdorff and F-scores from ONE pair of KD-tree queries.
+
+    The fast path for scoring. ``taus`` are Euclidean thresholds in input units. Bad *point
+    clouds* (wrong shape or dtype, empty, NaN / inf) raise ``ValueError`` with
+    ``on_invalid="raise"`` (default); with ``on_invalid="nan"`` they give a result with NaN
+    numbers, ``valid=False`` and the error message in ``reason``. Bad *parameters* (``taus``,
+    ``percentile``, ``on_invalid``) always raise.
+    """
+    if on_invalid not in ("raise", "nan"):
+        raise ValueError(f"on_invalid must be 'raise' or 'nan', got {on_invalid!r}")
+    taus_a = _as_taus(taus, "taus")
+    _check_percentile(percentile)
+    try:
+        p, g = as_points(pred, "pred"), as_points(gt, "gt")
+    except ValueError as e:
+        if on_invalid == "raise":
+            raise
+        nan = float("nan")
+        return PointScores(
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            tuple(FScore(float(t), nan, nan, nan) for t in taus_a),
+            percentile,
+            _safe_len(pred),
+            _safe_len(gt),
+            valid=False,
+            reason=str(e),
+        )
+    d1, d2, _, _ = _terms_unordered(p, g)
+    s1, s2 = np.sqrt(d1), np.sqrt(d2)
+    h = _hausdorff(s1, s2, percentile)
+    return PointScores(
+        chamfer_l1=_cd_l1(s1, s2),
+        chamfer_l2=float(d1.mean() + d2.mean()),
+        d1_mean=float(d1.mean()),
+        d2_mean=float(d2.mean()),
+        d1_l1_mean=float(s1.mean()),
+        d2_l1_mean=float(s2.mean()),
+        hausdorff=h.max,
+        hausdorff_percentile=h.percentile_value,
+        fscores=_fscores(s1, s2, taus_a),
+        percentile=percentile,
+        n_pred=len(p),
+        n_gt=len(g),
+    )
+
+
+# -- helpers on precomputed Euclidean distances ------------------------------------------------
+def _cd_l1(s1: NDArray[np.float64], s2: NDArray[np.float64]) -> float:
+    return float(0.5 * (s1.mean() + s2.mean()))
+
+
+def _fscores(
+    s1: NDArray[np.float64], s2: NDArray[np.float64], taus: NDArray[np.float64]
+) -> tuple[FScore, ...]:
+    # Counts of distances strictly below each tau: a comparison per tau for a few taus,
+    # one sort + searchsorted (side="left" = strictly below) for many.
+    if len(taus) <= 8:
+        c1 = [int(np.count_nonzero(s1 < t)) for t in taus]
+        c2 = [int(np.count_nonzero(s2 < t)) for t in taus]
+    else:
+        c1 = list(np.searchsorted(np.sort(s1), taus, side="left"))
+        c2 = list(np.searchsorted(np.sort(s2), taus, side="left"))
+    out = []
+    for t, a, b in zip(taus, c1, c2):
+        prec, rec = a / len(s1), b / len(s2)
+        f = 2.0 * prec * rec / (prec + rec) if prec + rec > 0 else 0.0
+        out.append(FScore(float(t), float(f), float(prec), float(rec)))
+    return tuple(out)
+
+
+def _hausdorff(s1: NDArray[np.float64], s2: NDArray[np.float64], percentile: float) -> Hausdorff:
+    hmax = max(float(s1.max()), float(s2.max()))
+    hp = max(float(np.percentile(s1, percentile)), float(np.percentile(s2, percentile)))
+    return Hausdorff(hmax, hp, percentile)
+
+
+def _check_percentile(percentile: float) -> None:
+    if not (0.0 <= percentile <= 100.0):
+        raise ValueError(f"percentile must be in [0, 100], got {percentile}")
+
+
+def _safe_len(x: Any) -> int:
+    try:
+        return len(x)
+    except TypeError:
+        return 0

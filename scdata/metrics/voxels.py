@@ -1,0 +1,129 @@
+"""Voxel metrics on occupancy grids: Jaccard (IoU), voxel precision and recall.
+
+Grids are boolean or probability arrays of one shape (40^3 in the published protocol) in one
+:class:`~scdata.grids.GridSpec`; which placement (``varley``, ``hyperpcr``, ``hyperpcr_partial``)
+and which occupancy (filled or surface) they use is the caller's to record: the score depends on
+both (PROTOCOL.md section 3). Probabilities count as occupied when strictly greater than the
+threshold (0.5 by default), as in Varley et al. and Rosasco et al.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from scdata.grids import GridSpec
+from scdata.metrics.points import as_points
+
+#: Probabilities strictly above this are occupied.
+DEFAULT_THRESHOLD = 0.5
+
+
+@dataclass(frozen=True)
+class VoxelScores:
+    """Jaccard, precision and recall of one predicted grid against one ground-truth grid.
+
+    ``jaccard = |P & G| / |P | G|``; ``precision = |P & G| / |P|``; ``recall = |P & G| / |G|``.
+    A zero denominator gives NaN (never 0 or -1) and sets the matching flag: ``empty_union``
+    (both grids empty), ``empty_pred``, ``empty_gt``.
+    """
+
+    jaccard: float
+    precision: float
+    recall: float
+    intersection: int
+    union: int
+    n_pred: int
+    n_gt: int
+    empty_union: bool
+    empty_pred: bool
+    empty_gt: bool
+
+    def as_dict(self) -> dict[str, float | int | bool]:
+        """Flat record for a CSV row (``voxel_precision`` / ``voxel_recall`` avoid clashing)."""
+        return {
+            "jaccard": self.jaccard,
+            "voxel_precision": self.precision,
+            "voxel_recall": self.recall,
+            "voxel_intersection": self.intersection,
+            "voxel_union": self.union,
+            "voxel_n_pred": self.n_pred,
+            "voxel_n_gt": self.n_gt,
+            "empty_union": self.empty_union,
+        }
+
+
+def binarize(grid: ArrayLike, name: str, threshold: float = DEFAULT_THRESHOLD) -> NDArray[np.bool_]:
+    """Occupancy of a boolean, 0/1 integer or probability grid (``p > threshold``).
+
+    Raises ``ValueError`` naming ``name`` for a non-numeric dtype, integer values other than 0 / 1,
+    or probabilities that are NaN / inf or outside ``[0, 1]`` (e.g. logits passed by mistake).
+    """
+    g = np.asarray(grid)
+    if g.dtype == np.bool_:
+        return g
+    if np.issubdtype(g.dtype, np.integer):
+        if g.size and not np.isin(g, (0, 1)).all():
+            raise ValueError(f"{name}: integer grids must hold only 0 and 1")
+        return g.astype(bool)
+    if np.issubdtype(g.dtype, np.floating):
+        if not np.isfinite(g).all():
+            raise ValueError(f"{name}: probability grid has NaN or inf values")
+        if g.size and (g.min() < 0.0 or g.max() > 1.0):
+            raise ValueError(
+                f"{name}: probabilities must lie in [0, 1], got [{g.min():g}, {g.max():g}] "
+                "(logits? apply a sigmoid first)"
+            )
+        return np.asarray(g > threshold)
+    raise ValueError(f"{name}: expected a boolean or probability grid, got dtype {g.dtype}")
+
+
+def jaccard(pred: ArrayLike, gt: ArrayLike, threshold: float = DEFAULT_THRESHOLD) -> VoxelScores:
+    """Jaccard (IoU), voxel precision and recall of two 3-D grids of one shape.
+
+    ``pred`` and ``gt`` may be boolean, 0/1 integer or probability grids; probabilities are
+    occupied when ``> threshold``. Returns :class:`VoxelScores`; its ``jaccard`` is NaN with
+    ``empty_union=True`` when both grids are empty.
+    """
+    if not (0.0 <= threshold < 1.0):
+        raise ValueError(f"threshold must be in [0, 1), got {threshold}")
+    p, g = binarize(pred, "pred", threshold), binarize(gt, "gt", threshold)
+    if p.ndim != 3 or g.ndim != 3:
+        raise ValueError(f"grids must be 3-D, got pred {p.shape} and gt {g.shape}")
+    if p.shape != g.shape:
+        raise ValueError(f"grid shapes differ: pred {p.shape} vs gt {g.shape}")
+    n_p, n_g = int(np.count_nonzero(p)), int(np.count_nonzero(g))
+    inter = int(np.count_nonzero(p & g))
+    union = n_p + n_g - inter
+    return VoxelScores(
+        jaccard=_ratio(inter, union),
+        precision=_ratio(inter, n_p),
+        recall=_ratio(inter, n_g),
+        intersection=inter,
+        union=union,
+        n_pred=n_p,
+        n_gt=n_g,
+        empty_union=union == 0,
+        empty_pred=n_p == 0,
+        empty_gt=n_g == 0,
+    )
+
+
+def voxelize_points(points: ArrayLike, spec: GridSpec, name: str = "points") -> NDArray[np.bool_]:
+    """Surface occupancy of ``points`` (in ``spec``'s frame) under ``spec``'s out-of-bounds rule.
+
+    A thin checked wrapper over :meth:`GridSpec.voxelize`: unlike it, NaN / inf or malformed
+    points raise ``ValueError`` naming ``name`` instead of being dropped silently. An empty
+    ``(0, 3)`` cloud gives an empty grid (which :func:`jaccard` then flags).
+    ``varley`` grids drop points outside ``[0, 40)``; ``hyperpcr`` grids clip them to the border.
+    """
+    arr = np.asarray(points)
+    if arr.ndim == 2 and arr.shape == (0, 3):
+        return np.zeros(spec.shape, dtype=bool)
+    return spec.voxelize(as_points(arr, name))
+
+
+def _ratio(num: int, den: int) -> float:
+    return float(num) / float(den) if den > 0 else float("nan")

@@ -1,0 +1,390 @@
+"""Assigning objects and views to the four splits, with the guarantees checked by construction.
+
+Splits (names used everywhere in scdata, and the file stems of the split files):
+
+``train_views``     training objects, the views drawn for training (default 80 %)
+``holdout_views``   training objects, the other views (default 20 %)
+``holdout_models``  a disjoint set of objects, all their views
+``val``             all views of ``n_val_objects`` objects taken out of training (default 4);
+                    disjoint from every test split, so model selection never sees a test object
+
+Randomness is keyed by ``(seed, object name)`` (SHA-256, not Python's salted ``hash``): an
+object's view split and its rank for holdout / validation selection do not change when other
+objects are added or removed. Holdout and validation objects are the lowest-ranked names, so
+adding an object moves at most one name across a boundary.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Iterable, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from scdata.shard import sample_id
+
+SPLITS = ("train_views", "holdout_views", "holdout_models", "val")
+#: Splits whose objects are used for training (a training split).
+TRAINING_SPLITS = ("train_views",)
+#: Splits used to report results (a test split).
+TEST_SPLITS = ("holdout_views", "holdout_models")
+
+
+class SplitError(ValueError):
+    """A split cannot be made as asked; the message names the objects, samples or file at fault."""
+
+
+@dataclass(frozen=True)
+class ObjectInfo:
+    """What assignment needs to know about one object (read from its shard)."""
+
+    name: str
+    view_ids: tuple[str, ...]
+    mesh_sha256: str = ""
+    source: str = ""
+    #: Varley's view filter per view (None: unknown, treated as passing).
+    varley_pass: tuple[bool, ...] | None = None
+
+
+@dataclass(frozen=True)
+class SplitConfig:
+    """How to split. Every field is recorded in the manifest."""
+
+    seed: int = 0
+    #: Share of objects held out (all views) when no list names the holdout models.
+    holdout_fraction: float = 0.25
+    #: Share of a training object's views that go to ``train_views`` (the rest: holdout_views).
+    train_view_fraction: float = 0.8
+    #: Number of training objects whose views all go to ``val`` (when no list names them).
+    n_val_objects: int = 4
+    #: Drop views failing Varley's filter (``views/flags/varley_pass``), listing them as excluded.
+    apply_varley_filter: bool = False
+    #: Accept two object names with the same mesh content hash (otherwise refused).
+    allow_duplicates: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("holdout_fraction", "train_view_fraction"):
+            v = getattr(self, name)
+            if not 0.0 < float(v) < 1.0:
+                raise SplitError(f"{name} must be in (0, 1), got {v}")
+        if self.n_val_objects < 0:
+            raise SplitError(f"n_val_objects must be >= 0, got {self.n_val_objects}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass
+class SplitLists:
+    """Split membership read from a list file (see :mod:`scdata.splits.lists`).
+
+    ``objects[split]``: object names whose views all belong to ``split`` (for ``train_views``
+    the object is a training object whose views are then split by the seed);
+    ``samples[split]``: exact sample ids. A split appears in at most one of the two.
+    """
+
+    objects: dict[str, list[str]] = field(default_factory=dict)
+    samples: dict[str, list[str]] = field(default_factory=dict)
+    source: str = ""
+
+
+@dataclass
+class Assignment:
+    """The result: sample ids per split (in object, then view order), and the exclusions."""
+
+    samples: dict[str, list[str]]
+    #: sample id -> reason it is in no split.
+    excluded: dict[str, str]
+    #: object name -> role: "train", "holdout", "val", or "excluded".
+    roles: dict[str, str]
+    config: SplitConfig
+    duplicates: list[list[str]] = field(default_factory=list)
+    list_source: str = ""
+
+    def objects(self, split: str) -> list[str]:
+        seen: dict[str, None] = {}
+        for sid in self.samples[split]:
+            seen[sid.rpartition("/")[0]] = None
+        return list(seen)
+
+    def counts(self) -> dict[str, int]:
+        return {s: len(self.samples[s]) for s in SPLITS}
+
+
+def _key(seed: int, *parts: str) -> int:
+    h = hashlib.sha256("\x1f".join([str(seed), *parts]).encode()).digest()
+    return int.from_bytes(h[:8], "little")
+
+
+def object_rng(seed: int, object_name: str) -> np.random.Generator:
+    """The RNG of one object's view split: depends on ``(seed, object name)`` only."""
+    return np.random.default_rng(_key(seed, "views", object_name))
+
+
+def ranked(names: Iterable[str], seed: int, purpose: str) -> list[str]:
+    """``names`` ordered by a per-name seeded key (stable when names are added or removed)."""
+    return sorted(names, key=lambda n: (_key(seed, purpose, n), n))
+
+
+def split_views(
+    view_ids: Sequence[str], fraction: float, rng: np.random.Generator
+) -> tuple[list[str], list[str]]:
+    """Draw ``round(fraction * n)`` views for training, the rest for holdout, original order kept."""
+    n = len(view_ids)
+    k = round(fraction * n)
+    perm = rng.permutation(n)
+    chosen = np.zeros(n, dtype=bool)
+    chosen[perm[:k]] = True
+    return (
+        [v for v, c in zip(view_ids, chosen) if c],
+        [v for v, c in zip(view_ids, chosen) if not c],
+    )
+
+
+def find_duplicates(objects: Sequence[ObjectInfo]) -> list[list[str]]:
+    """Groups (size >= 2) of object names sharing a non-empty mesh content hash."""
+    by_hash: dict[str, list[str]] = {}
+    for o in objects:
+        if o.mesh_sha256:
+            by_hash.setdefault(o.mesh_sha256, []).append(o.name)
+    return [sorted(g) for g in by_hash.values() if len(g) > 1]
+
+
+def _list_names(xs: Iterable[str], limit: int = 20) -> str:
+    xs = sorted(set(xs))
+    more = f" ... (+{len(xs) - limit} more)" if len(xs) > limit else ""
+    return ", ".join(xs[:limit]) + more
+
+
+def assign(
+    objects: Sequence[ObjectInfo],
+    config: SplitConfig | None = None,
+    lists: SplitLists | None = None,
+) -> Assignment:
+    """Assign every view of every object to exactly one split, or exclude it with a reason.
+
+    Raises :class:`SplitError` on duplicate object names, duplicate meshes (unless allowed),
+    list files naming unknown objects/samples or putting one object/sample in two places, and
+    on any empty split.
+    """
+    cfg = config or SplitConfig()
+    names = [o.name for o in objects]
+    if len(set(names)) != len(names):
+        dup = [n for n in set(names) if names.count(n) > 1]
+        raise SplitError(f"object names appear more than once: {_list_names(dup)}")
+    if not objects:
+        raise SplitError("no objects to split")
+    info = {o.name: o for o in objects}
+    dups = find_duplicates(objects)
+    if dups and not cfg.allow_duplicates:
+        groups = "; ".join(" = ".join(g) for g in dups)
+        raise SplitError(
+            f"the same mesh (same mesh_sha256) appears under several names: {groups}. "
+            "A duplicate on both sides of a split leaks test data; remove one or pass "
+            "--allow-duplicates"
+        )
+
+    excluded: dict[str, str] = {}
+    usable: dict[str, list[str]] = {}
+    for o in objects:
+        keep: list[str] = []
+        for i, v in enumerate(o.view_ids):
+            if cfg.apply_varley_filter and o.varley_pass is not None and not o.varley_pass[i]:
+                excluded[sample_id(o.name, v)] = "varley_filter"
+            else:
+                keep.append(v)
+        usable[o.name] = keep
+
+    samples: dict[str, list[str]] = {s: [] for s in SPLITS}
+    roles: dict[str, str] = {}
+    lists = lists or SplitLists()
+    _check_lists(lists, info)
+
+    if lists.samples:
+        _assign_from_samples(lists, info, usable, samples, roles, excluded)
+    else:
+        _assign_from_objects(lists, cfg, info, usable, samples, roles, excluded)
+
+    a = Assignment(samples, excluded, roles, cfg, dups, lists.source)
+    check_assignment(a, objects)
+    empty = [s for s in SPLITS if not samples[s]]
+    if empty:
+        raise SplitError(
+            f"empty split(s): {', '.join(empty)} ({len(objects)} objects, "
+            f"counts {a.counts()}); use more objects, another fraction or fewer validation objects"
+        )
+    return a
+
+
+def _check_lists(lists: SplitLists, info: dict[str, ObjectInfo]) -> None:
+    where = f" in {lists.source}" if lists.source else ""
+    unknown_splits = (set(lists.objects) | set(lists.samples)) - set(SPLITS)
+    if unknown_splits:
+        raise SplitError(f"unknown split name(s){where}: {_list_names(unknown_splits)}")
+    unknown = {n for ns in lists.objects.values() for n in ns if n not in info}
+    unknown |= {
+        s
+        for ss in lists.samples.values()
+        for s in ss
+        if s.rpartition("/")[0] not in info
+        or s.rpartition("/")[2] not in info[s.rpartition("/")[0]].view_ids
+    }
+    if unknown:
+        raise SplitError(
+            f"{len(unknown)} name(s){where} are not among the {len(info)} objects/views of the shards: "
+            f"{_list_names(unknown)}"
+        )
+    seen: dict[str, str] = {}
+    overlap: set[str] = set()
+    for split, ns in lists.objects.items():
+        for n in ns:
+            if n in seen and seen[n] != split:
+                overlap.add(f"{n} ({seen[n]} and {split})")
+            seen[n] = split
+    seen = {}
+    for split, ss in lists.samples.items():
+        for s in ss:
+            if s in seen:
+                overlap.add(f"{s} ({seen[s]} and {split})")
+            seen[s] = split
+    if overlap:
+        raise SplitError(f"name(s){where} listed in two splits: {_list_names(overlap)}")
+
+
+def _assign_from_objects(
+    lists: SplitLists,
+    cfg: SplitConfig,
+    info: dict[str, ObjectInfo],
+    usable: dict[str, list[str]],
+    samples: dict[str, list[str]],
+    roles: dict[str, str],
+    excluded: dict[str, str],
+) -> None:
+    lo = lists.objects
+    listed_train = set(lo.get("train_views", [])) | set(lo.get("holdout_views", []))
+    if lo:
+        holdout = set(lo.get("holdout_models", []))
+        listed = listed_train | holdout | set(lo.get("val", []))
+        for n in info:
+            if n not in listed:
+                roles[n] = "excluded"
+                for v in info[n].view_ids:
+                    excluded.setdefault(sample_id(n, v), "not_in_list_file")
+        train_pool = sorted(listed_train)
+    else:
+        all_names = sorted(info)
+        n_hold = round(cfg.holdout_fraction * len(all_names))
+        holdout = set(ranked(all_names, cfg.seed, "holdout")[:n_hold])
+        train_pool = [n for n in all_names if n not in holdout]
+    if "val" in lo:
+        val = set(lo["val"])
+    else:
+        val = set(ranked(train_pool, cfg.seed, "val")[: cfg.n_val_objects])
+    for n in sorted(info):
+        if roles.get(n) == "excluded":
+            continue
+        if n in holdout:
+            roles[n] = "holdout"
+            samples["holdout_models"] += [sample_id(n, v) for v in usable[n]]
+        elif n in val:
+            roles[n] = "val"
+            samples["val"] += [sample_id(n, v) for v in usable[n]]
+        else:
+            roles[n] = "train"
+            tr, ho = split_views(usable[n], cfg.train_view_fraction, object_rng(cfg.seed, n))
+            samples["train_views"] += [sample_id(n, v) for v in tr]
+            samples["holdout_views"] += [sample_id(n, v) for v in ho]
+
+
+def _assign_from_samples(
+    lists: SplitLists,
+    info: dict[str, ObjectInfo],
+    usable: dict[str, list[str]],
+    samples: dict[str, list[str]],
+    roles: dict[str, str],
+    excluded: dict[str, str],
+) -> None:
+    # Object-name entries (for splits given by names) are expanded to all their views.
+    listed: dict[str, str] = {}
+    for split, ns in lists.objects.items():
+        for n in ns:
+            for v in info[n].view_ids:
+                listed[sample_id(n, v)] = split
+    for split, ss in lists.samples.items():
+        for s in ss:
+            if s in listed:
+                raise SplitError(f"sample {s} is listed in {listed[s]} and {split}")
+            listed[s] = split
+    for n in sorted(info):
+        ok = set(usable[n])
+        obj_splits: set[str] = set()
+        for v in info[n].view_ids:
+            sid = sample_id(n, v)
+            if sid in excluded:
+                continue
+            where = listed.get(sid)
+            if where is None:
+                excluded[sid] = "not_in_list_file"
+            elif v in ok:
+                samples[where].append(sid)
+                obj_splits.add(where)
+        roles[n] = (
+            "holdout"
+            if "holdout_models" in obj_splits
+            else "val"
+            if "val" in obj_splits
+            else "train"
+            if obj_splits
+            else "excluded"
+        )
+
+
+def check_assignment(a: Assignment, objects: Sequence[ObjectInfo]) -> None:
+    """Re-check the guarantees on a finished assignment; raises :class:`SplitError` naming the culprits.
+
+    * no object both in a training split and in ``holdout_models``;
+    * ``val`` objects in no other split (so disjoint from every test split);
+    * every view of every object in exactly one split or in ``excluded``.
+    """
+    obj_splits: dict[str, set[str]] = {}
+    where: dict[str, str] = {}
+    twice: list[str] = []
+    for split in SPLITS:
+        for sid in a.samples[split]:
+            if sid in where:
+                twice.append(f"{sid} ({where[sid]} and {split})")
+            where[sid] = split
+            obj_splits.setdefault(sid.rpartition("/")[0], set()).add(split)
+    if twice:
+        raise SplitError(f"samples in two splits: {_list_names(twice)}")
+    leak = [
+        n for n, s in obj_splits.items() if "holdout_models" in s and (s & {"train_views", "val"})
+    ]
+    leak += [n for n, s in obj_splits.items() if "val" in s and s - {"val"} and n not in set(leak)]
+    leak += [n for n, s in obj_splits.items() if "holdout_models" in s and "holdout_views" in s]
+    if leak:
+        details = [f"{n} in {sorted(obj_splits[n])}" for n in sorted(set(leak))]
+        raise SplitError(
+            "object(s) on both sides of a split (training/validation vs holdout models, or "
+            f"validation vs another split): {_list_names(details)}"
+        )
+    both = set(where) & set(a.excluded)
+    if both:
+        raise SplitError(f"samples both in a split and excluded: {_list_names(both)}")
+    missing = [
+        sample_id(o.name, v)
+        for o in objects
+        for v in o.view_ids
+        if sample_id(o.name, v) not in where and sample_id(o.name, v) not in a.excluded
+    ]
+    if missing:
+        raise SplitError(f"views in no split and not excluded: {_list_names(missing)}")
+
+
+def view_mask(view_ids: Sequence[str], chosen: Iterable[str]) -> NDArray[np.bool_]:
+    """Boolean mask of ``view_ids`` that are in ``chosen``."""
+    c = set(chosen)
+    return np.array([v in c for v in view_ids], dtype=bool)

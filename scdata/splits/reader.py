@@ -1,0 +1,421 @@
+"""Reading split files: :func:`open_split` -> :class:`Split` (see docs/SPLITS.md for the schema).
+
+Memory stays flat however large the split: nothing is read whole except the per-object tables
+(``M`` rows: names, sample ranges, gt offsets). Samples are read on demand; ``iter_chunks``
+reads contiguous blocks of samples with one HDF5 read per dataset, and a small LRU cache keeps
+the last few objects' ground-truth points (stored once per object).
+
+>>> split = open_split("splits/train_views.h5")            # doctest: +SKIP
+>>> s = split[0]; s.sample_id, s.partial_points.shape       # doctest: +SKIP
+('mug/0_0_0', (1834, 3))
+>>> s.grid("varley", "gt_filled").shape                      # doctest: +SKIP
+(40, 40, 40)
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections import OrderedDict
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+from numpy.typing import NDArray
+
+from scdata.camera import Intrinsics, transform_points
+from scdata.grids import GridSpec, unpack_grid
+from scdata.shard import GRID_KINDS, split_sample_id
+from scdata.splits.writer import MANIFEST_NAME, SPLIT_FORMAT, SPLIT_SCHEMA_VERSION
+
+#: The seed's loader fed the network a fixed number of input points.
+DEFAULT_INPUT_POINTS = 2048
+GridSel = Sequence[tuple[str, str]]
+
+
+class SplitFileError(ValueError):
+    """A split file is missing, incomplete, corrupt or of an unsupported schema; names the file."""
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One sample of a split, in memory. Frames: ``camera`` = OpenCV (z forward), ``object`` =
+    the mesh frame; ``camera_from_object`` maps object-frame points into the camera frame.
+
+    ``partial_points`` is the camera-frame partial cloud; when the split was opened with
+    ``n_points=N`` it has exactly ``N`` rows (see :func:`fixed_size`) and ``n_partial`` is the
+    original count. Grids are kept bit-packed; :meth:`grid` unpacks one.
+    """
+
+    index: int
+    sample_id: str
+    object_name: str
+    view_id: str
+    view_index: tuple[int, int, int]
+    view_angles: tuple[float, float, float]
+    partial_points: NDArray[np.float32]
+    n_partial: int
+    camera_from_object: NDArray[np.float64]
+    intrinsics: Intrinsics
+    gt_points_object: NDArray[np.float32]
+    object_index: int
+    object_source: str
+    flags: dict[str, Any]
+    grid_specs: dict[str, GridSpec | None] = field(default_factory=dict)
+    packed_grids: dict[tuple[str, str], NDArray[np.uint8]] = field(default_factory=dict)
+
+    @property
+    def gt_points_camera(self) -> NDArray[np.float32]:
+        """Ground-truth surface points in this view's camera frame, (S, 3) float32."""
+        return transform_points(self.camera_from_object, self.gt_points_object).astype(np.float32)
+
+    @property
+    def partial_points_object(self) -> NDArray[np.float32]:
+        """The partial cloud in the object frame."""
+        T = np.linalg.inv(self.camera_from_object)
+        return transform_points(T, self.partial_points).astype(np.float32)
+
+    def grid_spec(self, convention: str) -> GridSpec | None:
+        try:
+            return self.grid_specs[convention]
+        except KeyError:
+            raise KeyError(
+                f"{self.sample_id}: no grid spec for {convention!r} (has {sorted(self.grid_specs)})"
+            ) from None
+
+    def grid(self, convention: str, kind: str) -> NDArray[np.bool_]:
+        """The 40^3 boolean grid ``kind`` (partial_surface / gt_surface / gt_filled), camera frame."""
+        try:
+            packed = self.packed_grids[convention, kind]
+        except KeyError:
+            raise KeyError(
+                f"{self.sample_id}: grid ({convention!r}, {kind!r}) not loaded "
+                f"(loaded: {sorted(self.packed_grids)}; open_split(..., grids=...))"
+            ) from None
+        spec = self.grid_specs.get(convention)
+        shape = spec.shape if spec is not None else (40, 40, 40)
+        return unpack_grid(packed, shape)
+
+
+def fixed_size(
+    points: NDArray[np.float32], n: int, rng: np.random.Generator, where: str = ""
+) -> NDArray[np.float32]:
+    """Exactly ``n`` rows: a random subset without replacement when there are more points,
+    the points unchanged when there are exactly ``n``, otherwise all points plus randomly
+    repeated ones (padding by repetition, in random order).
+    """
+    m = len(points)
+    if m == 0:
+        raise ValueError(f"{where}: cannot make {n} input points from an empty partial cloud")
+    if m == n:
+        return np.array(points, copy=True)  # the only subset of size n; no draw needed
+    if m > n:
+        idx = rng.permutation(m)[:n]
+    else:
+        idx = np.concatenate([np.arange(m), rng.choice(m, n - m, replace=True)])
+        rng.shuffle(idx)
+    return np.ascontiguousarray(points[idx])
+
+
+def sample_rng(seed: int, index: int) -> np.random.Generator:
+    """The RNG of sample ``index``: Philox keyed by ``(seed, index)``, independent per sample and
+    the same whatever the access order (cheaper to build than ``default_rng((seed, index))``)."""
+    key = ((int(seed) & (2**64 - 1)) << 64) | (int(index) & (2**64 - 1))
+    return np.random.Generator(np.random.Philox(key=key))
+
+
+class Split:
+    """Read access to one split file. Use :func:`open_split`."""
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        grids: GridSel | str | None = "all",
+        n_points: int | None = None,
+        seed: int = 0,
+        gt_cache: int = 16,
+    ) -> None:
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise SplitFileError(f"{self.path}: no such split file")
+        try:
+            self._f = h5py.File(self.path, "r", rdcc_nbytes=1 << 20)
+        except OSError as e:
+            raise SplitFileError(f"{self.path}: not a readable HDF5 file ({e})") from None
+        try:
+            a = self._f.attrs
+            if a.get("format") != SPLIT_FORMAT:
+                raise SplitFileError(f"{self.path}: not an scdata split file")
+            ver = int(a.get("schema_version", -1))
+            if ver > SPLIT_SCHEMA_VERSION:
+                raise SplitFileError(
+                    f"{self.path}: schema version {ver} is newer than supported ({SPLIT_SCHEMA_VERSION})"
+                )
+            if int(a.get("complete", 0)) != 1:
+                raise SplitFileError(f"{self.path}: incomplete split file (no complete=1)")
+            self.split_name = str(a["split"])
+            self.conventions: list[str] = list(json.loads(a["conventions"]))
+            self.flag_names: list[str] = list(json.loads(a["flags"]))
+            self._n = int(a["n_samples"])
+            self._obj_names = [_s(x) for x in self._ds("objects/names")[()]]
+            self._obj_source = [_s(x) for x in self._ds("objects/source")[()]]
+            self._obj_start = np.asarray(self._ds("objects/sample_start")[()], np.int64)
+            self._gt_off = np.asarray(self._ds("objects/gt_offsets")[()], np.int64)
+            Ks = np.asarray(self._ds("objects/intrinsics")[()], np.float64)
+            self._K = [
+                Intrinsics(k[0], k[1], k[2], k[3], int(k[4]), int(k[5]), k[6], k[7]) for k in Ks
+            ]
+            self._grid_attrs = {c: dict(self._ds(f"grids/{c}").attrs) for c in self.conventions}
+        except SplitFileError:
+            self._f.close()
+            raise
+        except (KeyError, OSError, ValueError) as e:
+            self._f.close()
+            raise SplitFileError(f"{self.path}: corrupt split file ({e})") from None
+        self._obj_pos = {n: i for i, n in enumerate(self._obj_names)}
+        if grids == "all":
+            self.grid_selection: list[tuple[str, str]] = [
+                (c, k) for c in self.conventions for k in GRID_KINDS
+            ]
+        elif grids is None or grids == "none":
+            self.grid_selection = []
+        elif isinstance(grids, str):
+            raise ValueError(
+                f"grids must be 'all', None or a list of (convention, kind), got {grids!r}"
+            )
+        else:
+            self.grid_selection = [(str(c), str(k)) for c, k in grids]
+            for c, k in self.grid_selection:
+                if c not in self.conventions or k not in GRID_KINDS:
+                    raise ValueError(
+                        f"{self.path}: no grid ({c!r}, {k!r}); conventions {self.conventions}, "
+                        f"kinds {list(GRID_KINDS)}"
+                    )
+        if n_points is not None and n_points <= 0:
+            raise ValueError(f"n_points must be positive, got {n_points}")
+        self.n_points = n_points
+        self.seed = seed
+        self._gt_cache: OrderedDict[int, NDArray[np.float32]] = OrderedDict()
+        self._gt_cache_size = max(1, gt_cache)
+        d = self._f
+        self._d = {
+            "ids": d["samples/ids"],
+            "obj": d["samples/object_index"],
+            "vix": d["samples/view_index"],
+            "ang": d["samples/view_angles"],
+            "cfo": d["samples/camera_from_object"],
+            "off": d["samples/offsets"],
+            "pts": d["partial/points"],
+        }
+        self._flag_ds = {fl: d[f"samples/flags/{fl}"] for fl in self.flag_names}
+        self._grid_ds = {ck: d[f"grids/{ck[0]}/{ck[1]}"] for ck in self.grid_selection}
+        self._org = {c: d[f"grids/{c}/origin"] for c in self.conventions}
+        self._vox = {c: d[f"grids/{c}/voxel_size"] for c in self.conventions}
+
+    def _ds(self, name: str) -> Any:
+        try:
+            return self._f[name]
+        except KeyError:
+            raise SplitFileError(f"{self.path}: missing dataset '/{name}'") from None
+
+    # lifetime
+    def close(self) -> None:
+        self._f.close()
+
+    def __enter__(self) -> Split:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __getstate__(self) -> dict[str, Any]:
+        # h5py handles do not pickle: reopen in the worker (torch DataLoader workers).
+        return {
+            "path": self.path,
+            "grids": self.grid_selection,
+            "n_points": self.n_points,
+            "seed": self.seed,
+            "gt_cache": self._gt_cache_size,
+        }
+
+    def __setstate__(self, st: dict[str, Any]) -> None:
+        self.__init__(  # type: ignore[misc]
+            st["path"],
+            grids=st["grids"],
+            n_points=st["n_points"],
+            seed=st["seed"],
+            gt_cache=st["gt_cache"],
+        )
+
+    # metadata
+    def __len__(self) -> int:
+        return self._n
+
+    @property
+    def object_names(self) -> list[str]:
+        return list(self._obj_names)
+
+    @property
+    def manifest(self) -> dict[str, Any] | None:
+        """The ``manifest.json`` next to the file, if any."""
+        m = self.path.parent / MANIFEST_NAME
+        return dict(json.loads(m.read_text())) if m.is_file() else None
+
+    def object_samples(self, object_name: str) -> range:
+        """Indices of ``object_name``'s samples."""
+        m = self._obj_pos.get(object_name)
+        if m is None:
+            raise KeyError(f"{self.path}: no object {object_name!r} in split {self.split_name}")
+        return range(int(self._obj_start[m]), int(self._obj_start[m + 1]))
+
+    def index_of(self, sample_id: str) -> int:
+        """Position of ``sample_id`` (reads only that object's ids)."""
+        obj, _ = split_sample_id(sample_id)
+        r = self.object_samples(obj) if obj in self._obj_pos else None
+        if r is not None and len(r):
+            ids = [_s(x) for x in self._d["ids"][r.start : r.stop]]
+            if sample_id in ids:
+                return r.start + ids.index(sample_id)
+        raise KeyError(f"{self.path}: no sample {sample_id!r} in split {self.split_name}")
+
+    def sample_ids(self, start: int = 0, stop: int | None = None) -> list[str]:
+        stop = self._n if stop is None else stop
+        return [_s(x) for x in self._d["ids"][start:stop]]
+
+    # access
+    def __getitem__(self, key: int | str) -> Sample:
+        if isinstance(key, str):
+            return self.get_chunk(self.index_of(key), 1)[0]
+        i = int(key)
+        if i < 0:
+            i += self._n
+        if not 0 <= i < self._n:
+            raise IndexError(f"{self.path}: index {key} out of range for {self._n} samples")
+        return self.get_chunk(i, 1)[0]
+
+    def __iter__(self) -> Iterator[Sample]:
+        for chunk in self.iter_chunks():
+            yield from chunk
+
+    def iter_chunks(self, size: int = 256) -> Iterator[list[Sample]]:
+        """Consecutive samples in lists of ``size`` (one read per dataset per chunk)."""
+        if size <= 0:
+            raise ValueError(f"chunk size must be positive, got {size}")
+        for a in range(0, self._n, size):
+            yield self.get_chunk(a, min(size, self._n - a))
+
+    def get_chunk(self, start: int, count: int) -> list[Sample]:
+        """Samples ``start .. start+count-1``."""
+        b = start + count
+        d = self._d
+        try:
+            ids = d["ids"][start:b]
+            obj = d["obj"][start:b]
+            vix = d["vix"][start:b]
+            ang = d["ang"][start:b]
+            cfo = d["cfo"][start:b]
+            off = d["off"][start : b + 1]
+            pts = d["pts"][int(off[0]) : int(off[-1])]
+            flags = {fl: ds[start:b] for fl, ds in self._flag_ds.items()}
+            grids = {ck: ds[start:b] for ck, ds in self._grid_ds.items()}
+            org = {c: ds[start:b] for c, ds in self._org.items()}
+            vox = {c: ds[start:b] for c, ds in self._vox.items()}
+        except OSError as e:
+            raise SplitFileError(
+                f"{self.path}: cannot read samples {start}..{b - 1} ({e})"
+            ) from None
+        out: list[Sample] = []
+        base = int(off[0])
+        for j in range(count):
+            m = int(obj[j])
+            sid = _s(ids[j])
+            p = pts[int(off[j]) - base : int(off[j + 1]) - base]
+            n_partial = len(p)
+            if self.n_points is not None:
+                rng = sample_rng(self.seed, start + j)
+                p = fixed_size(p, self.n_points, rng, f"{self.path}: {sid}")
+            specs: dict[str, GridSpec | None] = {}
+            for c in self.conventions:
+                o = org[c][j]
+                if not np.isfinite(o).all():
+                    specs[c] = None
+                    continue
+                ga = self._grid_attrs[c]
+                sh = [int(x) for x in ga["shape"]]
+                specs[c] = GridSpec(
+                    (float(o[0]), float(o[1]), float(o[2])),
+                    float(vox[c][j]),
+                    (sh[0], sh[1], sh[2]),
+                    c,
+                    "clip" if str(ga["out_of_bounds"]) == "clip" else "drop",
+                    str(ga.get("frame", "camera")),
+                )
+            out.append(
+                Sample(
+                    index=start + j,
+                    sample_id=sid,
+                    object_name=self._obj_names[m],
+                    view_id=sid.rpartition("/")[2],
+                    view_index=(int(vix[j, 0]), int(vix[j, 1]), int(vix[j, 2])),
+                    view_angles=(float(ang[j, 0]), float(ang[j, 1]), float(ang[j, 2])),
+                    partial_points=p,
+                    n_partial=n_partial,
+                    camera_from_object=cfo[j],
+                    intrinsics=self._K[m],
+                    gt_points_object=self.gt_points(m),
+                    object_index=m,
+                    object_source=self._obj_source[m],
+                    flags={fl: v[j].item() for fl, v in flags.items()},
+                    grid_specs=specs,
+                    packed_grids={ck: g[j] for ck, g in grids.items()},
+                )
+            )
+        return out
+
+    def gt_points(self, object_index: int) -> NDArray[np.float32]:
+        """Object ``object_index``'s ground-truth surface points, OBJECT frame (LRU-cached)."""
+        c = self._gt_cache
+        if object_index in c:
+            c.move_to_end(object_index)
+            return c[object_index]
+        a, b = int(self._gt_off[object_index]), int(self._gt_off[object_index + 1])
+        try:
+            g = np.asarray(self._f["objects/surface_points"][a:b], np.float32)
+        except OSError as e:
+            raise SplitFileError(
+                f"{self.path}: cannot read /objects/surface_points ({e})"
+            ) from None
+        g.setflags(write=False)
+        c[object_index] = g
+        if len(c) > self._gt_cache_size:
+            c.popitem(last=False)
+        return g
+
+
+def _s(x: Any) -> str:
+    return x.decode() if isinstance(x, bytes) else str(x)
+
+
+def open_split(
+    path: str | os.PathLike[str],
+    *,
+    grids: GridSel | str | None = "all",
+    n_points: int | None = None,
+    seed: int = 0,
+) -> Split:
+    """Open a split file (or, given a split folder, raise listing its files).
+
+    ``grids``: which ``(convention, kind)`` grids each sample carries (``"all"``, ``None`` or a
+    list); ``n_points``: make every partial cloud exactly that many points (the seed's loader
+    used 2048: :data:`DEFAULT_INPUT_POINTS`), seeded by ``(seed, sample index)`` so a sample
+    always gets the same points.
+    """
+    p = Path(path)
+    if p.is_dir():
+        files = sorted(q.name for q in p.glob("*.h5"))
+        raise SplitFileError(f"{p}: is a folder; open one of its split files: {', '.join(files)}")
+    return Split(p, grids=grids, n_points=n_points, seed=seed)

@@ -1,0 +1,58 @@
+#!/usr/bin/env bash
+# One-command set-up for a fresh machine, then the main job or the test suite.
+#
+#   bash scripts/bootstrap.sh demo   # set up, then render + split + score + benchmark the built-in objects
+#   bash scripts/bootstrap.sh test   # set up with the test tools, then lint, type-check and run the tests
+#
+# Set-up: a virtual environment in .venv (override with SCDATA_VENV), scdata installed into it
+# (editable), and, when run as root on Debian/Ubuntu, the system libraries it can use:
+# libusb-1.0-0 (imported by Open3D's wheel) and libosmesa6 (the fastest CPU renderer). Without
+# root nothing system-wide is touched: `--renderer auto` then falls back to EGL or to Open3D's
+# ray caster, and says so.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+mode="${1:-demo}"
+shift || true
+VENV="${SCDATA_VENV:-.venv}"
+PY="${PYTHON:-python3}"
+
+install_system_packages() {
+  local missing=()
+  ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0' || missing+=(libusb-1.0-0)
+  ldconfig -p 2>/dev/null | grep -q 'libOSMesa.so' || missing+=(libosmesa6)
+  [ ${#missing[@]} -eq 0 ] && return 0
+  if [ "$(id -u)" = "0" ] && command -v apt-get >/dev/null 2>&1; then
+    echo "bootstrap: installing system packages: ${missing[*]}"
+    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}") >/dev/null \
+      || echo "bootstrap: could not install ${missing[*]}; continuing (renderers fall back)"
+  else
+    echo "bootstrap: not root or no apt-get; missing optional system libraries: ${missing[*]}"
+  fi
+}
+
+setup() {
+  local extras="$1"
+  install_system_packages
+  if [ ! -x "$VENV/bin/python" ]; then
+    "$PY" -m venv "$VENV"
+  fi
+  "$VENV/bin/python" -m pip install -q --upgrade pip >/dev/null
+  "$VENV/bin/python" -m pip install -q -e ".${extras}"
+}
+
+case "$mode" in
+  demo)
+    setup ""
+    exec "$VENV/bin/scdata" demo "$@"
+    ;;
+  test)
+    setup "[test,distributed]"
+    echo "== ruff" && "$VENV/bin/ruff" check . && "$VENV/bin/ruff" format --check .
+    echo "== mypy" && "$VENV/bin/mypy"
+    echo "== pytest" && exec "$VENV/bin/python" -m pytest -q -p no:cacheprovider "$@"
+    ;;
+  *)
+    echo "usage: bash scripts/bootstrap.sh demo|test [args...]" >&2
+    exit 2
+    ;;
+esac
