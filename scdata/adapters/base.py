@@ -1,0 +1,108 @@
+"""The adapter protocol: how any shape-completion model plugs into scdata.
+
+An adapter is a small class with a ``name``, an :class:`InputSpec` saying what input the model
+was trained on, and a batch ``complete(inputs) -> outputs``. scdata prepares each input as the
+spec asks (fixed point count, frame, normalisation computed WITHOUT the ground truth unless the
+spec explicitly asks for ``gt_bbox``), calls the model, converts every output back to the
+sample's camera frame and scores it.
+
+An output is one of :class:`PointsOutput` (optionally with per-point confidence),
+:class:`GridOutput` (40^3 bool / probability in a named convention), :class:`MeshOutput`, or
+:class:`ImplicitOutput` (an occupancy function g(p) -> [0, 1] in the input's frame, turned into
+points by the seed's gradient-based sampler, :func:`scdata.adapters.sampling.sample_implicit`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from scdata.grids import Normalization
+
+
+@dataclass(frozen=True)
+class InputSpec:
+    """What the model expects.
+
+    ``n_points``: fixed input size (pad by repetition / subsample, seeded), or None for the raw
+    cloud. ``frame``: ``camera`` | ``object`` | ``normalized``. ``normalization``: for the
+    ``normalized`` frame, ``partial_bbox`` (the partial's box; no test-time leak) or ``gt_bbox``
+    (the ground truth's box, as Rosasco et al.'s evaluation did; recorded in every score).
+    ``needs_ground_truth``: only for pipeline checks such as the oracle.
+    """
+
+    n_points: int | None = 2048
+    frame: str = "normalized"
+    normalization: str = "partial_bbox"
+    needs_ground_truth: bool = False
+
+
+@dataclass(frozen=True)
+class ModelInput:
+    """One prepared input. ``points`` are in ``frame``; ``normalization`` maps camera-frame
+    points to that frame (``p_n = (p - center) / scale``) when the frame is ``normalized``."""
+
+    sample_id: str
+    points: NDArray[np.float32]
+    frame: str
+    normalization: Normalization | None
+    camera_from_object: NDArray[np.float64]
+    gt_points: NDArray[np.float32] | None = None  # only when InputSpec.needs_ground_truth
+    extras: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class PointsOutput:
+    """Completed points in the input's frame, optional per-point confidence in [0, 1]."""
+
+    points: NDArray[np.floating[Any]]
+    confidence: NDArray[np.floating[Any]] | None = None
+
+
+@dataclass(frozen=True)
+class GridOutput:
+    """A 40^3 occupancy grid (bool or probability) placed by the sample's ``convention`` grid."""
+
+    grid: NDArray[Any]
+    convention: str = "varley"
+
+
+@dataclass(frozen=True)
+class MeshOutput:
+    """A triangle mesh in the input's frame."""
+
+    vertices: NDArray[np.floating[Any]]
+    faces: NDArray[np.integer[Any]]
+
+
+@dataclass(frozen=True)
+class ImplicitOutput:
+    """An occupancy function of points in the input's frame: ``fn(points (N, 3)) -> (N,) in [0, 1]``.
+
+    ``fn`` may be a torch module / callable (autograd gives the gradient) or a numpy callable
+    with an optional analytic ``grad``; ``sampler`` overrides the sampler's defaults (dict of
+    :class:`scdata.adapters.sampling.SamplerConfig` fields).
+    """
+
+    fn: Callable[..., Any]
+    grad: Callable[..., Any] | None = None
+    sampler: dict[str, Any] = field(default_factory=dict)
+
+
+Output = PointsOutput | GridOutput | MeshOutput | ImplicitOutput
+
+
+@runtime_checkable
+class Adapter(Protocol):
+    """What scdata needs of a model."""
+
+    name: str
+    input_spec: InputSpec
+
+    def complete(self, inputs: Sequence[ModelInput]) -> Sequence[Output | None]:
+        """One output per input, in order (None = the model produced nothing for it)."""
+        ...
