@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from scdata.cli.common import add_seed, die
+from scdata.cli.common import add_executor_args, add_seed, die, executor_from_args
 
 
 def add_parser(sub: Any) -> None:
@@ -60,7 +60,7 @@ def add_parser(sub: Any) -> None:
         "--dropout", type=float, default=0.0, help="pixel dropout probability of the noise model"
     )
     add_seed(p)
-    p.add_argument("-j", "--jobs", type=int, default=1, help="worker processes (joblib)")
+    add_executor_args(p)
     p.add_argument("--force", action="store_true", help="redo complete shards")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -111,8 +111,8 @@ def run(args: argparse.Namespace) -> int:
             sources,
             args.out,
             cfg,
-            jobs=args.jobs,
             force=args.force,
+            executor=executor_from_args(args),  # type: ignore[arg-type]
             progress=not args.no_progress,
             log=lambda m: print(m, file=sys.stderr),
         )

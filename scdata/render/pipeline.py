@@ -17,6 +17,7 @@ import zlib
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +34,7 @@ from scdata.mesh import (
     load_mesh,
     object_name_for,
 )
+from scdata.parallel import ExecutorSpec, parallel_map
 from scdata.render.backends import DepthRenderer, create_renderer, describe_choice
 from scdata.render.groundtruth import object_ground_truth, view_record
 from scdata.render.noise import NoiseConfig, apply_depth_noise
@@ -401,16 +403,19 @@ def render_objects(
     force: bool = False,
     progress: bool = True,
     log: Callable[[str], None] | None = None,
+    executor: ExecutorSpec | None = None,
 ) -> RenderSummary:
     """Render ``sources`` into one shard each under ``out_dir``; resumable and parallel.
 
     Complete shards made with the same config are skipped (``force`` redoes them). A failing
     object is reported and the others go on. ``jobs`` > 1 runs objects in joblib worker
-    processes, each with its own renderer; results are identical whatever ``jobs`` is.
+    processes, each with its own renderer; ``executor`` (overrides ``jobs``) can name a Dask
+    cluster instead. Results are identical whatever runs them.
     """
     from tqdm.auto import tqdm
 
     cfg = config or RenderConfig()
+    ex = executor or ExecutorSpec(jobs=jobs)
     out = Path(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -426,11 +431,11 @@ def render_objects(
     n_views = len(view_set_from_spec(cfg.views))
     t_start = time.perf_counter()
     results: list[ObjectResult] = []
-    if log is not None and cfg.renderer == "auto" and jobs == 1:
+    if log is not None and cfg.renderer == "auto" and ex.jobs == 1 and not ex.uses_dask:
         log(describe_choice(worker_renderer(cfg.renderer, cfg.intrinsics)))
     bar = tqdm(total=len(sources) * n_views, unit="view", disable=not progress, desc="render")
     try:
-        if jobs == 1:
+        if ex.jobs == 1 and not ex.uses_dask:
             for src in sources:
                 bar.set_postfix_str(src.name)
                 r = _render_one(src, str(out), cfg, force, on_view=lambda: bar.update(1))
@@ -438,12 +443,8 @@ def render_objects(
                     bar.update(n_views)
                 results.append(r)
         else:
-            from joblib import Parallel, delayed
-
-            gen = Parallel(n_jobs=jobs, return_as="generator_unordered")(
-                delayed(_render_one)(s, str(out), cfg, force) for s in sources
-            )
-            for r in gen:
+            task = partial(_render_one, out_dir=str(out), config=cfg, force=force)
+            for r in parallel_map(task, list(sources), ex):
                 bar.update(n_views)
                 results.append(r)
     finally:
