@@ -63,6 +63,9 @@ def add_parser(sub: Any) -> None:
     add_executor_args(p)
     p.add_argument("--force", action="store_true", help="redo complete shards")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--preview", action="store_true", help="write <out>/preview/<object>.png for each new shard"
+    )
     p.set_defaults(func=run)
 
 
@@ -119,4 +122,13 @@ def run(args: argparse.Namespace) -> int:
     except (OSError, ValueError) as e:
         return die(str(e))
     print(summary.text())
+    if args.preview:
+        from pathlib import Path
+
+        from scdata.report.shard_preview import preview_shard
+
+        for r in summary.done:
+            if r.path:
+                png = preview_shard(r.path, Path(args.out) / "preview" / f"{r.name}.png")
+                print(f"preview: {png}")
     return 1 if summary.failed else 0
