@@ -58,7 +58,7 @@ class Normalization:
     def from_points(cls, points: NDArray[np.floating[Any]], source: str) -> Normalization:
         """Centre of the axis-aligned bounding box and its largest extent."""
         p = _finite_points(points, "Normalization.from_points")
-        lo, hi = p.min(axis=0), p.max(axis=0)
+        lo, hi = bounds(p)
         extent = float((hi - lo).max())
         if extent <= 0:
             raise ValueError("Normalization.from_points: points have zero extent")
@@ -94,7 +94,7 @@ class GridSpec:
     ) -> GridSpec:
         """Varley's grid, anchored to the partial cloud (camera frame)."""
         p = _finite_points(partial_points, "GridSpec.varley")
-        lo, hi = p.min(axis=0), p.max(axis=0)
+        lo, hi = bounds(p)
         extent = float((hi - lo).max())
         if extent <= 0:
             raise ValueError("GridSpec.varley: the partial cloud has zero extent")
@@ -240,6 +240,14 @@ def unpack_grid(
     """Inverse of :func:`pack_grid`."""
     n = int(np.prod(shape))
     return np.unpackbits(np.asarray(packed, dtype=np.uint8), count=n).astype(bool).reshape(shape)
+
+
+def bounds(points: NDArray[np.floating[Any]]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Axis-aligned bounds (min corner, max corner) of (N, 3) points."""
+    # A reduction along axis 0 of an (N, 3) C-order array is ~20x slower in numpy than along
+    # the rows of its (3, N) transpose copy; this runs several times per rendered view.
+    q = np.ascontiguousarray(np.asarray(points, dtype=np.float64).T)
+    return q.min(axis=1), q.max(axis=1)
 
 
 def _finite_points(points: NDArray[np.floating[Any]], where: str) -> NDArray[np.float64]:
