@@ -47,6 +47,7 @@ case "$mode" in
     ;;
   test)
     setup "[test,distributed]"
+    echo "== pip check" && "$VENV/bin/python" -m pip check
     echo "== ruff" && "$VENV/bin/ruff" check . && "$VENV/bin/ruff" format --check .
     echo "== mypy" && "$VENV/bin/mypy"
     echo "== pytest" && exec "$VENV/bin/python" -m pytest -q -p no:cacheprovider "$@"

@@ -77,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
         )
         convs = args.conventions.split(",") if args.conventions else None
         manifest = make_splits(args.shards, args.out, cfg, args.list_file, convs)
-    except (SplitError, ShardError) as e:
+    except (SplitError, ShardError, OSError) as e:  # OSError: LockError, I/O
         print(f"scdata split: error: {e}", file=sys.stderr)
         return 1
     import json

@@ -9,6 +9,7 @@ shards, and reports what happened.
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
@@ -370,7 +371,14 @@ def _render_one(
         t0 = time.perf_counter()
         write_shard(path, content)
         t.write_s = time.perf_counter() - t0
-    except (MeshError, ShardError, ValueError, OSError) as e:
+    except OSError as e:  # unwritable folder, full disk (ENOSPC): name the shard and cause
+        why = e.strerror or str(e)
+        if e.errno == errno.ENOSPC or "No space left" in str(e):
+            why = "no space left on device"
+        return ObjectResult(
+            src.name, "failed", str(path), error=f"{path}: cannot write the shard ({why})"
+        )
+    except (MeshError, ShardError, ValueError) as e:
         return ObjectResult(src.name, "failed", str(path), error=str(e))
     return ObjectResult(
         src.name,
@@ -410,10 +418,9 @@ def render_objects(
     Complete shards made with the same config are skipped (``force`` redoes them). A failing
     object is reported and the others go on. ``jobs`` > 1 runs objects in joblib worker
     processes, each with its own renderer; ``executor`` (overrides ``jobs``) can name a Dask
-    cluster instead. Results are identical whatever runs them.
+    cluster instead. Results are identical whatever runs them. Raises
+    :class:`~scdata.locking.LockError` when another run is writing into ``out_dir``.
     """
-    from tqdm.auto import tqdm
-
     cfg = config or RenderConfig()
     ex = executor or ExecutorSpec(jobs=jobs)
     out = Path(out_dir)
@@ -423,11 +430,31 @@ def render_objects(
         raise OSError(f"{out}: cannot create the output folder ({e.strerror})") from None
     if not os.access(out, os.W_OK):
         raise OSError(f"{out}: output folder is not writable")
-    clean_stale_temporaries(out)
     names = [s.name for s in sources]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise ValueError(f"duplicate object names: {dup}")
+    from scdata.locking import output_lock
+
+    # One run per output folder (a second one stops with LockError naming the holder); the
+    # lock also makes removing the temporaries of killed runs safe.
+    with output_lock(out, "render", log):
+        clean_stale_temporaries(out)
+        return _render_locked(sources, out, cfg, ex, force, progress, log, names)
+
+
+def _render_locked(
+    sources: Sequence[ObjectSource],
+    out: Path,
+    cfg: RenderConfig,
+    ex: ExecutorSpec,
+    force: bool,
+    progress: bool,
+    log: Callable[[str], None] | None,
+    names: list[str],
+) -> RenderSummary:
+    from tqdm.auto import tqdm
+
     n_views = len(view_set_from_spec(cfg.views))
     t_start = time.perf_counter()
     results: list[ObjectResult] = []

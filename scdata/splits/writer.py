@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
+import errno
 import hashlib
 import json
 import os
@@ -47,6 +48,7 @@ import h5py
 import numpy as np
 from numpy.typing import NDArray
 
+from scdata.locking import LockError
 from scdata.shard import (
     GRID_KINDS,
     Shard,
@@ -416,11 +418,57 @@ def write_splits(
     was written; on error the temporary files are removed.
 
     ``conventions``: grid conventions to copy (default: those every shard has).
+    Raises :class:`~scdata.locking.LockError` when another run is writing into ``out_dir``, and
+    :class:`SplitError` naming the folder for an unwritable folder or a full disk.
     """
-    from scdata.splits.lists import assignment_to_json, assignment_to_yaml_dict
+    from scdata.locking import output_lock
 
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise SplitError(f"{out}: cannot create the output folder ({e.strerror or e})") from None
+    with output_lock(out, "split"):
+        # Temporaries of killed runs (safe to remove: the lock says no one else writes here).
+        for name in (*map(split_filename, SPLITS), "split.json", "split.yaml", MANIFEST_NAME):
+            for t in out.glob(f"{name}.tmp-*"):
+                with contextlib.suppress(OSError):
+                    t.unlink()
+        try:
+            return _write_splits_locked(
+                assignment,
+                shards,
+                out,
+                conventions=conventions,
+                hash_shards=hash_shards,
+                list_file=list_file,
+                extra_config=extra_config,
+            )
+        except LockError:
+            raise
+        except OSError as e:
+            why = e.strerror or str(e)
+            if e.errno == errno.ENOSPC or "No space left" in str(e):
+                why = "no space left on device"
+            where = f"{e.filename}: " if e.filename else ""
+            raise SplitError(
+                f"{where}writing the split files into {out} failed ({why}); its temporary "
+                "files were removed"
+            ) from None
+
+
+def _write_splits_locked(
+    assignment: Assignment,
+    shards: Sequence[ShardEntry],
+    out: Path,
+    *,
+    conventions: Sequence[str] | None,
+    hash_shards: bool,
+    list_file: str | os.PathLike[str] | None,
+    extra_config: Mapping[str, Any] | None,
+) -> Path:
+    from scdata.splits.lists import assignment_to_json, assignment_to_yaml_dict
+
     by_name = {e.info.name: e for e in shards}
     if conventions is None:
         common = set.intersection(*(set(e.conventions) for e in shards)) if shards else set()
@@ -511,6 +559,10 @@ def write_splits(
         mtmp = mfinal.with_name(mfinal.name + tag)
         mtmp.write_text(json.dumps(manifest, indent=1) + "\n", encoding="utf-8")
         written.append((mtmp, mfinal))
+        # A manifest marks a finished split folder: drop an older one before replacing files,
+        # so a run killed among the renames never leaves old manifest + new files.
+        with contextlib.suppress(FileNotFoundError):
+            mfinal.unlink()
         for tmp, final in written:
             os.replace(tmp, final)
     except BaseException:
