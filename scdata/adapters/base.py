@@ -65,15 +65,10 @@ class PointsOutput:
 
 @dataclass(frozen=True)
 class GridOutput:
-    """A 40^3 occupancy grid (bool or probability) placed by the sample's ``convention`` grid.
-
-    ``mesh`` (optional): the grid's surface (e.g. marching cubes) in the input's frame; when
-    given, the point metrics (chamfer, F-score) use it instead of the grid's voxels.
-    """
+    """A 40^3 occupancy grid (bool or probability) placed by the sample's ``convention`` grid."""
 
     grid: NDArray[Any]
     convention: str = "varley"
-    mesh: MeshOutput | None = None
 
 
 @dataclass(frozen=True)

@@ -74,3 +74,34 @@ __all__ = [
     "summarize",
     "voxelize_points",
 ]
+
+# Scoring of external completions (readers, per-sample rows, whole splits, comparisons).
+from scdata.metrics.completions import (
+    CompletionSource,
+    open_completions,
+    to_camera_points,
+)
+from scdata.metrics.scoring import (
+    ScoreConfig,
+    ScoreRun,
+    read_rows_csv,
+    score_sample,
+    score_split,
+    summarize_rows,
+    write_rows_csv,
+    write_summary,
+)
+
+__all__ += [
+    "CompletionSource",
+    "ScoreConfig",
+    "ScoreRun",
+    "open_completions",
+    "read_rows_csv",
+    "score_sample",
+    "score_split",
+    "summarize_rows",
+    "to_camera_points",
+    "write_rows_csv",
+    "write_summary",
+]
