@@ -127,6 +127,12 @@ def sample_rng(seed: int, index: int) -> np.random.Generator:
     return np.random.Generator(np.random.Philox(key=key))
 
 
+#: Rows per cached block of the small per-sample tables, and blocks kept per table (bounded
+#: memory: at most ~128 x 1024 rows x ~200 bytes = 26 MB, whatever the split's size).
+TABLE_BLOCK = 1024
+TABLE_CACHE_BLOCKS = 128
+
+
 class Split:
     """Read access to one split file. Use :func:`open_split`."""
 
@@ -211,6 +217,7 @@ class Split:
             "off": d["samples/offsets"],
             "pts": d["partial/points"],
         }
+        self._table_cache: OrderedDict[tuple[str, int], NDArray[Any]] = OrderedDict()
         self._flag_ds = {fl: d[f"samples/flags/{fl}"] for fl in self.flag_names}
         self._grid_ds = {ck: d[f"grids/{ck[0]}/{ck[1]}"] for ck in self.grid_selection}
         self._org = {c: d[f"grids/{c}/origin"] for c in self.conventions}
@@ -308,22 +315,46 @@ class Split:
         for a in range(0, self._n, size):
             yield self.get_chunk(a, min(size, self._n - a))
 
+    def _rows(self, key: str, ds: Any, start: int, stop: int) -> NDArray[Any]:
+        """``ds[start:stop]`` of a small per-sample table, through a bounded block cache.
+
+        Random access would otherwise pay one HDF5 read per table per sample (~25 reads); a
+        block of TABLE_BLOCK rows costs about the same as one row, and at most
+        TABLE_CACHE_BLOCKS blocks per table are kept, so memory stays bounded whatever the
+        split's size.
+        """
+        bi = start // TABLE_BLOCK
+        if (stop - 1) // TABLE_BLOCK != bi or stop - start > TABLE_BLOCK // 4:
+            return np.asarray(ds[start:stop])
+        ck = (key, bi)
+        blk = self._table_cache.get(ck)
+        if blk is None:
+            blk = np.asarray(ds[bi * TABLE_BLOCK : (bi + 1) * TABLE_BLOCK])
+            self._table_cache[ck] = blk
+            if len(self._table_cache) > TABLE_CACHE_BLOCKS * (
+                8 + 2 * len(self._org) + len(self._flag_ds)
+            ):
+                self._table_cache.popitem(last=False)
+        else:
+            self._table_cache.move_to_end(ck)
+        return blk[start - bi * TABLE_BLOCK : stop - bi * TABLE_BLOCK]
+
     def get_chunk(self, start: int, count: int) -> list[Sample]:
         """Samples ``start .. start+count-1``."""
         b = start + count
         d = self._d
         try:
-            ids = d["ids"][start:b]
-            obj = d["obj"][start:b]
-            vix = d["vix"][start:b]
-            ang = d["ang"][start:b]
-            cfo = d["cfo"][start:b]
-            off = d["off"][start : b + 1]
+            ids = self._rows("ids", d["ids"], start, b)
+            obj = self._rows("obj", d["obj"], start, b)
+            vix = self._rows("vix", d["vix"], start, b)
+            ang = self._rows("ang", d["ang"], start, b)
+            cfo = self._rows("cfo", d["cfo"], start, b)
+            off = self._rows("off", d["off"], start, b + 1)
             pts = d["pts"][int(off[0]) : int(off[-1])]
-            flags = {fl: ds[start:b] for fl, ds in self._flag_ds.items()}
+            flags = {fl: self._rows(f"f:{fl}", ds, start, b) for fl, ds in self._flag_ds.items()}
             grids = {ck: ds[start:b] for ck, ds in self._grid_ds.items()}
-            org = {c: ds[start:b] for c, ds in self._org.items()}
-            vox = {c: ds[start:b] for c, ds in self._vox.items()}
+            org = {c: self._rows(f"o:{c}", ds, start, b) for c, ds in self._org.items()}
+            vox = {c: self._rows(f"v:{c}", ds, start, b) for c, ds in self._vox.items()}
         except OSError as e:
             raise SplitFileError(
                 f"{self.path}: cannot read samples {start}..{b - 1} ({e})"
