@@ -45,7 +45,8 @@ def preview_shard(
             lo, hi = uv_gt.min(axis=0), uv_gt.max(axis=0)
             half = 0.6 * float((hi - lo).max()) + 2.0  # zoom on the object, same scale both rows
             mid = (lo + hi) / 2
-            for r, (cloud, title) in enumerate([(pts, "partial"), (gt, "ground truth")]):
+            clouds: list[tuple[np.ndarray, str]] = [(pts, "partial"), (gt, "ground truth")]
+            for r, (cloud, title) in enumerate(clouds):
                 ax = fig.add_subplot(rows, len(picks), r * len(picks) + c + 1)
                 if len(cloud):
                     uv = project_points(cloud, K)
