@@ -342,7 +342,7 @@ def shard_status(path: Path, config: RenderConfig) -> str:
     try:
         with Shard(path) as s:
             same = s.config.get("config_hash") == config.content_hash()
-    except ShardError:
+    except ValueError:  # ShardError, or a config attribute that is not JSON
         return "broken"
     return "complete" if same else "stale"
 
@@ -478,6 +478,8 @@ def _render_locked(
         bar.close()
     order = {n: i for i, n in enumerate(names)}
     results.sort(key=lambda r: order[r.name])
+    # A worker killed mid-write (its task re-ran elsewhere) leaves its temporary behind.
+    clean_stale_temporaries(out)
     return RenderSummary(results, time.perf_counter() - t_start)
 
 

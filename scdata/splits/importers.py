@@ -95,8 +95,12 @@ def read_cloud(path: Path) -> NDArray[np.float32]:
     if path.suffix == ".npy":
         try:
             a = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as e:
+        except (OSError, ValueError, EOFError) as e:
             raise ImportError_(f"{path}: cannot read ({e})") from None
+        if not isinstance(a, np.ndarray):  # an .npz archive under an .npy name
+            raise ImportError_(f"{path}: cannot read (an .npz archive, not one .npy array)")
+        if a.dtype.kind not in "fiu":
+            raise ImportError_(f"{path}: expected a numeric (float) array, got dtype {a.dtype}")
         a = np.asarray(a, np.float32)
         if a.ndim != 2 or a.shape[1] < 3:
             raise ImportError_(f"{path}: expected an (N, 3) array, got shape {a.shape}")
@@ -149,10 +153,12 @@ def find_mesh(obj: str, folder: Path, meshes_dir: Path | None) -> Path:
 def _load_pose(path: Path) -> NDArray[np.float64]:
     try:
         T = np.asarray(np.load(path, allow_pickle=False), np.float64)
-    except (OSError, ValueError) as e:
+    except (OSError, ValueError, EOFError, TypeError) as e:
         raise ImportError_(f"{path}: cannot read pose ({e})") from None
     if T.shape != (4, 4):
         raise ImportError_(f"{path}: expected a 4 x 4 pose, got shape {T.shape}")
+    if not np.isfinite(T).all():
+        raise ImportError_(f"{path}: the pose holds NaN or infinite values")
     return T
 
 
@@ -225,7 +231,10 @@ def import_object(
     inside = np.zeros(V, np.float32)
     passes = np.zeros(V, bool)
     for v in range(V):
-        rec = view_record(partial[v], gt, cfo[v], config.conventions)
+        try:
+            rec = view_record(partial[v], gt, cfo[v], config.conventions)
+        except ValueError as e:  # e.g. a one-point cloud: zero extent, no Varley grid
+            raise ImportError_(f"{uniq[v][1]}: cannot build the view's grids ({e})") from None
         for conv, vg in rec.grids.items():
             grids[conv].set(v, vg.spec, vg.partial_surface, vg.gt_surface, vg.gt_filled)
         passes[v], vox[v], inside[v] = rec.varley_pass, rec.partial_voxels, rec.partial_in_gt

@@ -207,21 +207,25 @@ class Split:
         self.seed = seed
         self._gt_cache: OrderedDict[int, NDArray[np.float32]] = OrderedDict()
         self._gt_cache_size = max(1, gt_cache)
-        d = self._f
-        self._d = {
-            "ids": d["samples/ids"],
-            "obj": d["samples/object_index"],
-            "vix": d["samples/view_index"],
-            "ang": d["samples/view_angles"],
-            "cfo": d["samples/camera_from_object"],
-            "off": d["samples/offsets"],
-            "pts": d["partial/points"],
-        }
+        d = self._ds
+        try:
+            self._d = {
+                "ids": d("samples/ids"),
+                "obj": d("samples/object_index"),
+                "vix": d("samples/view_index"),
+                "ang": d("samples/view_angles"),
+                "cfo": d("samples/camera_from_object"),
+                "off": d("samples/offsets"),
+                "pts": d("partial/points"),
+            }
+            self._flag_ds = {fl: d(f"samples/flags/{fl}") for fl in self.flag_names}
+            self._grid_ds = {ck: d(f"grids/{ck[0]}/{ck[1]}") for ck in self.grid_selection}
+            self._org = {c: d(f"grids/{c}/origin") for c in self.conventions}
+            self._vox = {c: d(f"grids/{c}/voxel_size") for c in self.conventions}
+        except SplitFileError:
+            self._f.close()
+            raise
         self._table_cache: OrderedDict[tuple[str, int], NDArray[Any]] = OrderedDict()
-        self._flag_ds = {fl: d[f"samples/flags/{fl}"] for fl in self.flag_names}
-        self._grid_ds = {ck: d[f"grids/{ck[0]}/{ck[1]}"] for ck in self.grid_selection}
-        self._org = {c: d[f"grids/{c}/origin"] for c in self.conventions}
-        self._vox = {c: d[f"grids/{c}/voxel_size"] for c in self.conventions}
 
     def _ds(self, name: str) -> Any:
         try:

@@ -281,8 +281,10 @@ def read_block(
                 voxel_size=voxel,
                 grid_attrs=gattrs,
             )
-        except KeyError as e:
-            raise ShardError(f"{path}: corrupt shard ({e})") from None
+        except ShardError:
+            raise
+        except (KeyError, ValueError, IndexError, TypeError) as e:  # missing / mistyped data
+            raise ShardError(f"{path}: corrupt shard ({type(e).__name__}: {e})") from None
 
 
 def write_split_file(
@@ -598,9 +600,9 @@ def _plans(sample_ids: Sequence[str], by_name: Mapping[str, ShardEntry]) -> list
             try:
                 offs = np.asarray(f["partial/offsets"][()], np.int64)
                 n_gt = int(f["object/surface_points"].shape[0])
-            except KeyError as ex:
-                raise ShardError(f"{e.path}: corrupt shard ({ex})") from None
-        n_pts = int((offs[pos + 1] - offs[pos]).sum())
+                n_pts = int((offs[pos + 1] - offs[pos]).sum())
+            except (KeyError, ValueError, IndexError, TypeError) as ex:
+                raise ShardError(f"{e.path}: corrupt shard ({type(ex).__name__}: {ex})") from None
         plans.append(_ObjPlan(obj, e, pos, n_pts, n_gt))
     return plans
 

@@ -1,0 +1,727 @@
+"""Reading completions as users have them, and bringing any completion into the camera frame.
+
+Supported inputs (:func:`open_completions` picks the reader from the path):
+
+HDF5 file (``.h5`` / ``.hdf5``), one group per sample id::
+
+    /                         attrs (optional): frame, normalization, grid_convention
+    /<object>/<view_id>/points      (M, 3) float  [+ /confidence (M,) float in [0, 1]]
+                                    or (M, 4) float: confidence in the 4th column
+    /<object>/<view_id>/grid        (40, 40, 40) bool or probability (attr grid_convention)
+    /<object>/<view_id>/vertices    (V, 3) float + /faces (F, 3) int: a mesh
+    /<object>/<view_id>             a dataset instead of a group: points (M, 3|4) or a grid,
+                                    told apart by shape
+
+  A sample group may carry its own ``frame`` / ``normalization`` / ``grid_convention`` attrs.
+
+NPZ file (``.npz``): key = sample id with ``/`` replaced by ``__`` (:data:`NPZ_SEPARATOR`),
+e.g. ``mug__3_1_7`` -> points (M, 3|4) or a 40^3 grid (by shape); optional
+``mug__3_1_7__confidence``; a mesh as ``mug__3_1_7__vertices`` + ``mug__3_1_7__faces``.
+
+Directory of per-sample files: ``<dir>/<object>/<view_id>.<ext>`` or
+``<dir>/<object>__<view_id>.<ext>`` with ``ext`` one of
+
+* ``.npy`` — points (M, 3), points + confidence (M, 4), or a 40^3 grid (bool / probability);
+* ``.ply`` — points (a vertex-only PLY; a ``confidence`` vertex property is read) or a mesh
+  (a PLY with faces), via trimesh;
+* ``.pcd`` — points, via Open3D;
+* ``.obj`` — a mesh, via trimesh.
+
+Frames are *declared* (``frame`` = camera | object | normalized, ``normalization`` =
+partial_bbox | gt_bbox for normalized, ``grid_convention`` for grids): by the caller (CLI flags)
+or by HDF5 attributes; a conflict between the two is an error. Undeclared points default to the
+camera frame. Nothing is ever unpickled (``allow_pickle=False`` everywhere): an object array in
+a ``.npy`` / ``.npz`` is refused with a :class:`CompletionError` naming the file.
+"""
+
+from __future__ import annotations
+
+import os
+import zlib
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from scdata.camera import transform_points
+from scdata.completion import FRAMES, NORMALIZATIONS, Completion, CompletionError, Frame
+from scdata.grids import GRID_RESOLUTION, Normalization
+from scdata.metrics.voxels import binarize
+
+#: NPZ keys: the sample id's ``/`` becomes this separator (``mug/3_1_7`` -> ``mug__3_1_7``).
+NPZ_SEPARATOR = "__"
+#: File extensions read from a completion directory.
+FILE_EXTENSIONS = (".npy", ".ply", ".pcd", ".obj")
+#: Bounds check: a completion whose centroid lies more than this many ground-truth extents
+#: from the ground truth's centroid, or whose extent is off by more than this factor, is flagged.
+MAX_CENTROID_OFFSET = 2.0
+MAX_SCALE_RATIO = 10.0
+_GRID_SHAPE = (GRID_RESOLUTION,) * 3
+_NPZ_SUFFIXES = ("confidence", "vertices", "faces")
+
+
+def sample_key(sample_id: str) -> str:
+    """The NPZ / flat-file key of a sample id: ``mug/3_1_7`` -> ``mug__3_1_7``."""
+    obj, _, view = sample_id.rpartition("/")
+    return f"{obj}{NPZ_SEPARATOR}{view}"
+
+
+def key_to_sample_id(key: str) -> str:
+    """Inverse of :func:`sample_key` (the *last* separator splits object and view id)."""
+    obj, sep, view = key.rpartition(NPZ_SEPARATOR)
+    if not sep or not obj or not view:
+        raise ValueError(f"bad completion key {key!r}: expected '<object>{NPZ_SEPARATOR}<view id>'")
+    return f"{obj}/{view}"
+
+
+# -- declared frames --------------------------------------------------------------------------
+def _merge_decl(name: str, declared: str | None, stored: str | None, where: str) -> str | None:
+    if declared is not None and stored is not None and declared != stored:
+        raise CompletionError(
+            f"{where}: {name} declared as {declared!r} but the file says {stored!r}"
+        )
+    return declared if declared is not None else stored
+
+
+def _check_decl(frame: str | None, normalization: str | None, where: str) -> None:
+    if frame is not None and frame not in FRAMES:
+        raise CompletionError(f"{where}: unknown frame {frame!r}; use one of {FRAMES}")
+    if normalization is not None and normalization not in NORMALIZATIONS:
+        raise CompletionError(
+            f"{where}: unknown normalization {normalization!r}; use one of {NORMALIZATIONS}"
+        )
+    if frame == "normalized" and normalization is None:
+        raise CompletionError(
+            f"{where}: frame 'normalized' needs a normalization ({' or '.join(NORMALIZATIONS)})"
+        )
+
+
+def _attr_str(attrs: Any, name: str) -> str | None:
+    v = attrs.get(name)
+    if v is None:
+        return None
+    return v.decode() if isinstance(v, bytes) else str(v)
+
+
+# -- array -> Completion ----------------------------------------------------------------------
+def _plain_array(a: Any, where: str) -> NDArray[Any]:
+    arr = np.asarray(a)
+    if arr.dtype == object or arr.dtype.kind in "OUSV":
+        raise CompletionError(f"{where}: expected a numeric array, got dtype {arr.dtype}")
+    return arr
+
+
+def completion_from_array(
+    sample_id: str,
+    array: NDArray[Any],
+    *,
+    confidence: NDArray[Any] | None = None,
+    frame: str | None = None,
+    normalization: str | None = None,
+    grid_convention: str | None = None,
+    source: str = "",
+) -> Completion:
+    """Points ``(M, 3)``, points + confidence ``(M, 4)`` or a 40^3 grid, told apart by shape."""
+    where = f"{source}: {sample_id}" if source else sample_id
+    a = _plain_array(array, where)
+    if a.ndim == 3:
+        if a.shape != _GRID_SHAPE:
+            raise CompletionError(f"{where}: a grid must be {_GRID_SHAPE}, got {a.shape}")
+        if not grid_convention:
+            raise CompletionError(
+                f"{where}: a grid completion needs its convention (--grid-convention)"
+            )
+        if np.issubdtype(a.dtype, np.integer):
+            if a.size and not np.isin(a, (0, 1)).all():
+                raise CompletionError(f"{where}: integer grids must hold only 0 and 1")
+            a = a.astype(bool)
+        if a.dtype != bool and np.issubdtype(a.dtype, np.floating):
+            try:
+                binarize(a, where)
+            except ValueError as e:
+                raise CompletionError(str(e)) from None
+        return Completion.from_grid(sample_id, a, grid_convention, source=source)
+    if a.ndim != 2 or a.shape[1] not in (3, 4):
+        raise CompletionError(
+            f"{where}: expected points (M, 3), points + confidence (M, 4) or a {_GRID_SHAPE} "
+            f"grid, got shape {a.shape}"
+        )
+    if not np.issubdtype(a.dtype, np.floating):
+        raise CompletionError(f"{where}: points must be floating point, got dtype {a.dtype}")
+    pts = a[:, :3]
+    conf = a[:, 3] if a.shape[1] == 4 else None
+    if confidence is not None:
+        if conf is not None:
+            raise CompletionError(f"{where}: confidence given twice (4th column and a dataset)")
+        conf = _plain_array(confidence, f"{where} confidence")
+    if conf is not None:
+        c = np.asarray(conf)
+        if c.shape != (len(pts),):
+            raise CompletionError(f"{where}: confidence shape {c.shape} != ({len(pts)},)")
+        if not np.issubdtype(c.dtype, np.floating) and not np.issubdtype(c.dtype, np.integer):
+            raise CompletionError(f"{where}: confidence must be numeric, got {c.dtype}")
+    return Completion.from_points(
+        sample_id,
+        pts,
+        conf,
+        frame=_as_frame(frame),
+        normalization=normalization,
+        source=source,
+    )
+
+
+def completion_from_mesh(
+    sample_id: str,
+    vertices: NDArray[Any],
+    faces: NDArray[Any],
+    *,
+    frame: str | None = None,
+    normalization: str | None = None,
+    source: str = "",
+) -> Completion:
+    where = f"{source}: {sample_id}" if source else sample_id
+    v = _plain_array(vertices, where)
+    f = _plain_array(faces, where)
+    if not np.issubdtype(v.dtype, np.floating):
+        raise CompletionError(f"{where}: mesh vertices must be floating point, got {v.dtype}")
+    if not np.issubdtype(f.dtype, np.integer):
+        raise CompletionError(f"{where}: mesh faces must be integers, got {f.dtype}")
+    return Completion.from_mesh(
+        sample_id, v, f, frame=_as_frame(frame), normalization=normalization, source=source
+    )
+
+
+def _as_frame(frame: str | None) -> Frame:
+    f = frame or "camera"
+    if f not in FRAMES:
+        raise CompletionError(f"unknown frame {f!r}; use one of {FRAMES}")
+    return f  # type: ignore[return-value]
+
+
+# -- per-file readers -------------------------------------------------------------------------
+def load_npy(path: str | os.PathLike[str]) -> NDArray[Any]:
+    """``np.load(path, allow_pickle=False)`` with errors that name the file."""
+    p = Path(path)
+    try:
+        return np.asarray(np.load(p, allow_pickle=False))
+    except ValueError as e:
+        if "allow_pickle" in str(e) or "pickled" in str(e):
+            raise CompletionError(
+                f"{p}: holds a pickled object array; scdata never unpickles files. "
+                "Save a numeric array (np.save(path, points.astype(np.float32)))"
+            ) from None
+        raise CompletionError(f"{p}: not a readable .npy file ({e})") from None
+    except (OSError, EOFError) as e:
+        raise CompletionError(f"{p}: not a readable .npy file ({e})") from None
+
+
+def read_completion_file(
+    path: str | os.PathLike[str],
+    sample_id: str,
+    *,
+    frame: str | None = None,
+    normalization: str | None = None,
+    grid_convention: str | None = None,
+) -> Completion:
+    """One per-sample file (``.npy``, ``.ply``, ``.pcd``, ``.obj``) as a :class:`Completion`."""
+    p = Path(path)
+    ext = p.suffix.lower()
+    src = str(p)
+    if ext == ".npy":
+        return completion_from_array(
+            sample_id,
+            load_npy(p),
+            frame=frame,
+            normalization=normalization,
+            grid_convention=grid_convention,
+            source=src,
+        )
+    if ext == ".pcd":
+        import open3d as o3d
+
+        if not p.is_file() or p.stat().st_size == 0:
+            raise CompletionError(f"{p}: missing or empty .pcd file")
+        cloud = o3d.io.read_point_cloud(str(p), format="pcd")  # type: ignore[arg-type]
+        pts = np.asarray(cloud.points, dtype=np.float64)
+        if len(pts) == 0:
+            raise CompletionError(f"{p}: no points read from the .pcd file (truncated or corrupt?)")
+        return completion_from_array(
+            sample_id, pts, frame=frame, normalization=normalization, source=src
+        )
+    if ext in (".ply", ".obj"):
+        return _read_trimesh_file(p, sample_id, frame, normalization)
+    raise CompletionError(f"{p}: unsupported completion file type {ext!r}; use {FILE_EXTENSIONS}")
+
+
+def _read_trimesh_file(
+    p: Path, sample_id: str, frame: str | None, normalization: str | None
+) -> Completion:
+    import trimesh
+
+    src = str(p)
+    try:
+        loaded: Any = trimesh.load(src, process=False, force=None)
+    except Exception as e:  # trimesh raises many types for corrupt files
+        raise CompletionError(f"{p}: cannot read ({type(e).__name__}: {e})") from None
+    if isinstance(loaded, trimesh.Scene):
+        geoms = list(loaded.geometry.values())
+        meshes = [g for g in geoms if isinstance(g, trimesh.Trimesh)]
+        if meshes:
+            loaded = trimesh.util.concatenate(meshes)
+        elif geoms:
+            loaded = geoms[0]
+        else:
+            raise CompletionError(f"{p}: no geometry in the file (truncated or empty?)")
+    if isinstance(loaded, trimesh.Trimesh) and len(loaded.faces):
+        return completion_from_mesh(
+            sample_id,
+            np.asarray(loaded.vertices, dtype=np.float64),
+            np.asarray(loaded.faces, dtype=np.int64),
+            frame=frame,
+            normalization=normalization,
+            source=src,
+        )
+    verts = np.asarray(getattr(loaded, "vertices", np.zeros((0, 3))), dtype=np.float64)
+    if len(verts) == 0:
+        raise CompletionError(f"{p}: no points or faces read (truncated or empty file?)")
+    conf = _ply_confidence(loaded, len(verts))
+    return completion_from_array(
+        sample_id, verts, confidence=conf, frame=frame, normalization=normalization, source=src
+    )
+
+
+def _ply_confidence(loaded: Any, n: int) -> NDArray[np.float64] | None:
+    """A ``confidence`` vertex property of a PLY (trimesh keeps the raw PLY elements)."""
+    raw = getattr(loaded, "metadata", {}).get("_ply_raw", {})
+    data = raw.get("vertex", {}).get("data") if isinstance(raw, dict) else None
+    if data is None or data.dtype.names is None or "confidence" not in data.dtype.names:
+        return None
+    c = np.asarray(data["confidence"], dtype=np.float64).reshape(-1)
+    return c if len(c) == n else None
+
+
+# -- sources ----------------------------------------------------------------------------------
+class CompletionSource:
+    """Lazy, picklable access to a file or folder of completions keyed by sample id.
+
+    ``ids()`` lists the sample ids present; ``get(sample_id)`` reads one (``None`` when absent;
+    a malformed entry raises :class:`CompletionError` naming the file and sample). Worker
+    processes receive a pickled source and reopen the file themselves.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        frame: str | None = None,
+        normalization: str | None = None,
+        grid_convention: str | None = None,
+    ) -> None:
+        self.path = Path(path)
+        _check_decl(frame, normalization, str(self.path))
+        self.frame = frame
+        self.normalization = normalization
+        self.grid_convention = grid_convention
+        if not self.path.exists():
+            raise CompletionError(f"{self.path}: no such file or directory")
+        if self.path.is_dir():
+            self.format = "directory"
+        elif self.path.suffix.lower() in (".h5", ".hdf5"):
+            self.format = "hdf5"
+        elif self.path.suffix.lower() == ".npz":
+            self.format = "npz"
+        else:
+            raise CompletionError(
+                f"{self.path}: unsupported completions path (an .h5 / .npz file or a directory)"
+            )
+        self._handle: Any = None
+        self._index: dict[str, Any] | None = None
+        self._file_attrs: dict[str, str | None] = {}
+        self._open()
+
+    # pickling: reopen in the worker
+    def __getstate__(self) -> dict[str, Any]:
+        return {
+            "path": self.path,
+            "frame": self.frame,
+            "normalization": self.normalization,
+            "grid_convention": self.grid_convention,
+        }
+
+    def __setstate__(self, st: dict[str, Any]) -> None:
+        self.__init__(  # type: ignore[misc]
+            st["path"],
+            frame=st["frame"],
+            normalization=st["normalization"],
+            grid_convention=st["grid_convention"],
+        )
+
+    def close(self) -> None:
+        if self._handle is not None:
+            self._handle.close()
+            self._handle = None
+
+    def __enter__(self) -> CompletionSource:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _open(self) -> None:
+        if self.format == "hdf5":
+            import h5py
+
+            try:
+                self._handle = h5py.File(self.path, "r")
+            except OSError as e:
+                raise CompletionError(
+                    f"{self.path}: not a readable HDF5 file (truncated?) ({e})"
+                ) from None
+            a = self._handle.attrs
+            self._file_attrs = {k: _attr_str(a, k) for k in ("frame", "normalization")}
+            self._file_attrs["grid_convention"] = _attr_str(a, "grid_convention")
+            fr = _merge_decl("frame", self.frame, self._file_attrs["frame"], str(self.path))
+            nm = _merge_decl(
+                "normalization",
+                self.normalization,
+                self._file_attrs["normalization"],
+                str(self.path),
+            )
+            _check_decl(fr, nm, str(self.path))
+            idx: dict[str, Any] = {}
+            try:
+                for obj, g in self._handle.items():
+                    if not hasattr(g, "items"):
+                        continue  # a top-level dataset is not a sample
+                    for view in g:
+                        idx[f"{obj}/{view}"] = f"{obj}/{view}"
+            except (OSError, RuntimeError, KeyError) as e:
+                raise CompletionError(f"{self.path}: corrupt HDF5 file ({e})") from None
+            self._index = idx
+        elif self.format == "npz":
+            import zipfile
+
+            try:
+                self._handle = np.load(self.path, allow_pickle=False)
+                keys = list(self._handle.files)
+            except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
+                raise CompletionError(
+                    f"{self.path}: not a readable .npz file (truncated?) ({e})"
+                ) from None
+            idx = {}
+            for k in keys:
+                base, sep, suffix = k.rpartition(NPZ_SEPARATOR)
+                if sep and suffix in _NPZ_SUFFIXES and NPZ_SEPARATOR in base:
+                    continue
+                try:
+                    idx[key_to_sample_id(k)] = k
+                except ValueError as e:
+                    raise CompletionError(f"{self.path}: {e}") from None
+            for k in keys:  # a mesh has no plain key, only __vertices / __faces
+                base, sep, suffix = k.rpartition(NPZ_SEPARATOR)
+                if sep and suffix == "vertices" and NPZ_SEPARATOR in base:
+                    idx.setdefault(key_to_sample_id(base), base)
+            self._index = idx
+        else:
+            self._index = _scan_directory(self.path)
+
+    def ids(self) -> list[str]:
+        assert self._index is not None
+        return sorted(self._index)
+
+    def __len__(self) -> int:
+        return len(self.ids())
+
+    def __contains__(self, sample_id: object) -> bool:
+        assert self._index is not None
+        return sample_id in self._index
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.ids())
+
+    def describe(self) -> dict[str, Any]:
+        """What was declared, for the score record."""
+        return {
+            "path": str(self.path),
+            "format": self.format,
+            "frame": self.frame or self._file_attrs.get("frame") or "camera",
+            "normalization": self.normalization or self._file_attrs.get("normalization"),
+            "grid_convention": self.grid_convention or self._file_attrs.get("grid_convention"),
+            "n_completions": len(self.ids()),
+        }
+
+    def get(self, sample_id: str) -> Completion | None:
+        assert self._index is not None
+        entry = self._index.get(sample_id)
+        if entry is None:
+            return None
+        if self.format == "hdf5":
+            return self._get_h5(sample_id, entry)
+        if self.format == "npz":
+            return self._get_npz(sample_id, entry)
+        return read_completion_file(
+            entry,
+            sample_id,
+            frame=self.frame,
+            normalization=self.normalization,
+            grid_convention=self.grid_convention,
+        )
+
+    def _get_h5(self, sid: str, name: str) -> Completion:
+        src = f"{self.path}:/{name}"
+        try:
+            node = self._handle[name]
+            attrs = node.attrs
+            fr = _merge_decl(
+                "frame",
+                self.frame,
+                _attr_str(attrs, "frame") or self._file_attrs["frame"],
+                src,
+            )
+            nm = _merge_decl(
+                "normalization",
+                self.normalization,
+                _attr_str(attrs, "normalization") or self._file_attrs["normalization"],
+                src,
+            )
+            gc = _merge_decl(
+                "grid_convention",
+                self.grid_convention,
+                _attr_str(attrs, "grid_convention") or self._file_attrs["grid_convention"],
+                src,
+            )
+            if not hasattr(node, "keys"):  # a dataset: points or grid by shape
+                return completion_from_array(
+                    sid,
+                    node[()],
+                    frame=fr,
+                    normalization=nm,
+                    grid_convention=gc,
+                    source=str(self.path),
+                )
+            keys = set(node.keys())
+            if "points" in keys:
+                conf = node["confidence"][()] if "confidence" in keys else None
+                return completion_from_array(
+                    sid,
+                    node["points"][()],
+                    confidence=conf,
+                    frame=fr,
+                    normalization=nm,
+                    source=str(self.path),
+                )
+            if "grid" in keys:
+                g = node["grid"]
+                gc = _merge_decl("grid_convention", gc, _attr_str(g.attrs, "grid_convention"), src)
+                return completion_from_array(sid, g[()], grid_convention=gc, source=str(self.path))
+            if "vertices" in keys and "faces" in keys:
+                return completion_from_mesh(
+                    sid,
+                    node["vertices"][()],
+                    node["faces"][()],
+                    frame=fr,
+                    normalization=nm,
+                    source=str(self.path),
+                )
+        except (OSError, RuntimeError, KeyError, TypeError) as e:
+            raise CompletionError(f"{src}: cannot read ({e})") from None
+        raise CompletionError(
+            f"{src}: expected a 'points', 'grid' or 'vertices' + 'faces' dataset, found {sorted(keys)}"
+        )
+
+    def _get_npz(self, sid: str, key: str) -> Completion:
+        z = self._handle
+        src = str(self.path)
+        try:
+            files = set(z.files)
+            if f"{key}{NPZ_SEPARATOR}vertices" in files:
+                return completion_from_mesh(
+                    sid,
+                    z[f"{key}{NPZ_SEPARATOR}vertices"],
+                    z[f"{key}{NPZ_SEPARATOR}faces"],
+                    frame=self.frame,
+                    normalization=self.normalization,
+                    source=src,
+                )
+            ck = f"{key}{NPZ_SEPARATOR}confidence"
+            return completion_from_array(
+                sid,
+                z[key],
+                confidence=z[ck] if ck in files else None,
+                frame=self.frame,
+                normalization=self.normalization,
+                grid_convention=self.grid_convention,
+                source=src,
+            )
+        except ValueError as e:
+            if "allow_pickle" in str(e) or "pickled" in str(e):
+                raise CompletionError(
+                    f"{src}: key {key!r} holds a pickled object array; scdata never unpickles"
+                ) from None
+            raise CompletionError(f"{src}: key {key!r}: {e}") from None
+        except (OSError, KeyError, EOFError) as e:
+            raise CompletionError(f"{src}: cannot read key {key!r} ({e})") from None
+
+
+def _scan_directory(root: Path) -> dict[str, Any]:
+    """``<object>/<view_id>.<ext>`` and ``<object>__<view_id>.<ext>`` files -> sample ids."""
+    idx: dict[str, Path] = {}
+
+    def add(sid: str, p: Path) -> None:
+        if sid in idx:
+            raise CompletionError(f"{root}: sample {sid!r} has two files: {idx[sid]} and {p}")
+        idx[sid] = p
+
+    for entry in sorted(root.iterdir()):
+        if entry.is_dir():
+            for f in sorted(entry.iterdir()):
+                if f.is_file() and f.suffix.lower() in FILE_EXTENSIONS:
+                    add(f"{entry.name}/{f.stem}", f)
+        elif entry.is_file() and entry.suffix.lower() in FILE_EXTENSIONS:
+            if NPZ_SEPARATOR in entry.stem:
+                add(key_to_sample_id(entry.stem), entry)
+    return dict(idx)
+
+
+def open_completions(
+    path: str | os.PathLike[str],
+    *,
+    frame: str | None = None,
+    normalization: str | None = None,
+    grid_convention: str | None = None,
+) -> CompletionSource:
+    """Open completions (an ``.h5`` / ``.npz`` file or a directory; see the module docstring)."""
+    return CompletionSource(
+        path, frame=frame, normalization=normalization, grid_convention=grid_convention
+    )
+
+
+# -- into the camera frame --------------------------------------------------------------------
+def normalization_for(sample: Any, normalization: str) -> Normalization:
+    """The unit-box normalisation of a sample: ``partial_bbox`` (the partial's bounding box, no
+    ground truth needed) or ``gt_bbox`` (the ground truth's box, Rosasco et al.'s evaluation)."""
+    if normalization == "partial_bbox":
+        return Normalization.from_points(sample.partial_points, "partial")
+    if normalization == "gt_bbox":
+        return Normalization.from_points(sample.gt_points_camera, "ground_truth")
+    raise CompletionError(
+        f"{sample.sample_id}: unknown normalization {normalization!r}; use {NORMALIZATIONS}"
+    )
+
+
+def _to_camera(p: NDArray[Any], completion: Completion, sample: Any) -> NDArray[np.float64]:
+    if completion.frame == "camera":
+        return np.asarray(p, dtype=np.float64)
+    if completion.frame == "object":
+        return transform_points(sample.camera_from_object, p)
+    assert completion.normalization is not None
+    return normalization_for(sample, completion.normalization).invert(p)
+
+
+def mesh_rng(seed: int, sample_id: str) -> np.random.Generator:
+    """The RNG that samples a mesh completion: keyed by ``(seed, crc32(sample_id))`` so a sample
+    gets the same points whatever the chunking or worker."""
+    return np.random.default_rng([int(seed) & 0xFFFFFFFF, zlib.crc32(sample_id.encode())])
+
+
+def grid_boundary(occupied: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Occupied voxels with an empty 6-neighbour (grid borders count as empty): the surface of a
+    filled grid; a surface (shell) grid is returned unchanged."""
+    from scipy.ndimage import binary_erosion
+
+    return occupied & ~binary_erosion(occupied, border_value=0)
+
+
+def to_camera_points(
+    completion: Completion, sample: Any, n_mesh_points: int = 16384, seed: int = 0
+) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    """Any completion as camera-frame points (metres) and their confidence (or ``None``).
+
+    points: transformed from the declared frame; meshes: ``n_mesh_points`` points uniform by area
+    (seeded by :func:`mesh_rng`); grids: centres of the boundary voxels (:func:`grid_boundary`)
+    of the occupancy (``> 0.5``) in the sample's grid of the completion's convention.
+    """
+    sid = sample.sample_id
+    if completion.kind == "points":
+        assert completion.points is not None
+        conf = completion.confidence
+        return (
+            _to_camera(completion.points, completion, sample),
+            None if conf is None else np.asarray(conf, dtype=np.float64),
+        )
+    if completion.kind == "mesh":
+        import trimesh
+
+        assert completion.mesh_vertices is not None and completion.mesh_faces is not None
+        v = _to_camera(completion.mesh_vertices, completion, sample)
+        mesh = trimesh.Trimesh(v, completion.mesh_faces, process=False)
+        if not np.isfinite(v).all():
+            raise CompletionError(f"{sid}: mesh vertices contain NaN or inf")
+        if len(mesh.faces) == 0 or not float(mesh.area) > 0:
+            raise CompletionError(f"{sid}: the mesh has no surface area to sample")
+        pts, _ = trimesh.sample.sample_surface(mesh, int(n_mesh_points), seed=mesh_rng(seed, sid))
+        return np.asarray(pts, dtype=np.float64), None
+    assert completion.grid is not None and completion.grid_convention is not None
+    spec = grid_spec_of(sample, completion.grid_convention)
+    occ = completion_occupancy(completion)
+    if occ.shape != spec.shape:
+        raise CompletionError(f"{sid}: grid shape {occ.shape} != the sample's grid {spec.shape}")
+    idx = np.argwhere(grid_boundary(occ))
+    pts = np.asarray(spec.origin) + (idx + 0.5) * spec.voxel_size
+    return pts.astype(np.float64), None
+
+
+def grid_spec_of(sample: Any, convention: str) -> Any:
+    """The sample's :class:`~scdata.grids.GridSpec` of ``convention``; clear errors if none."""
+    try:
+        spec = sample.grid_spec(convention)
+    except KeyError as e:
+        raise CompletionError(str(e).strip("'\"")) from None
+    if spec is None:
+        raise CompletionError(f"{sample.sample_id}: the split has no {convention!r} grid here")
+    return spec
+
+
+def completion_occupancy(completion: Completion) -> NDArray[np.bool_]:
+    """Boolean occupancy of a grid completion (probabilities ``> 0.5``)."""
+    try:
+        assert completion.grid is not None
+        return binarize(completion.grid, f"{completion.sample_id} grid")
+    except ValueError as e:
+        raise CompletionError(str(e)) from None
+
+
+def check_bounds(
+    points_camera: NDArray[np.floating[Any]],
+    gt_camera: NDArray[np.floating[Any]],
+    max_offset: float = MAX_CENTROID_OFFSET,
+    max_scale: float = MAX_SCALE_RATIO,
+) -> str:
+    """Why camera-frame ``points`` look misplaced against the ground truth ('' when they don't).
+
+    Flags a centroid more than ``max_offset`` ground-truth extents (largest bounding-box side)
+    from the ground truth's centroid, or an extent more than ``max_scale`` times too large or
+    small: the usual sign of a wrong declared frame or of millimetres.
+    """
+    p = np.asarray(points_camera)
+    g = np.asarray(gt_camera)
+    if len(p) == 0 or len(g) == 0:
+        return ""
+    # A coarse check: a strided subsample of <= ~4096 points of each cloud is plenty (and ~8x
+    # cheaper on 16,384-point clouds): the thresholds are factors of 2 and 10, not fine margins.
+    p = np.asarray(p[:: max(1, len(p) // 4096)], dtype=np.float64)
+    g = np.asarray(g[:: max(1, len(g) // 4096)], dtype=np.float64)
+    ge = float((g.max(axis=0) - g.min(axis=0)).max())
+    if not ge > 0:
+        return ""
+    off = float(np.linalg.norm(p.mean(axis=0) - g.mean(axis=0))) / ge
+    pe = float((p.max(axis=0) - p.min(axis=0)).max())
+    msgs = []
+    if off > max_offset:
+        msgs.append(f"centroid {off:.1f} gt extents from the ground truth's")
+    ratio = pe / ge
+    if len(p) > 1 and (ratio > max_scale or ratio < 1.0 / max_scale):
+        msgs.append(f"extent {ratio:.3g}x the ground truth's")
+    return "; ".join(msgs)
