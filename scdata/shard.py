@@ -343,10 +343,17 @@ class Shard:
             raise ShardError(f"{self.path}: not a readable HDF5 file ({e})") from None
         try:
             self._check()
-            self._offsets = self._read("partial/offsets")[()]
+            self._offsets = np.asarray(self._read("partial/offsets")[()])
             self._ids = [
                 s.decode() if isinstance(s, bytes) else str(s) for s in self._read("views/ids")[()]
             ]
+            self._validate()
+        except ShardError:
+            self._f.close()
+            raise
+        except (KeyError, ValueError, IndexError, TypeError, OSError) as e:
+            self._f.close()
+            raise ShardError(f"{self.path}: corrupt shard ({type(e).__name__}: {e})") from None
         except BaseException:
             self._f.close()
             raise
@@ -364,6 +371,45 @@ class Shard:
             )
         if int(a.get("complete", 0)) != 1:
             raise ShardError(f"{self.path}: shard is incomplete (no complete=1 attribute)")
+
+    def _validate(self) -> None:
+        """Cheap structural checks, so a damaged file fails here, naming the dataset at fault."""
+        V = len(self._ids)
+        off = self._offsets
+        if off.ndim != 1 or len(off) != V + 1 or not np.issubdtype(off.dtype, np.integer):
+            raise ShardError(
+                f"{self.path}: corrupt shard: /partial/offsets has shape {off.shape}, expected ({V + 1},)"
+            )
+        if V and (np.diff(off) < 0).any():
+            raise ShardError(f"{self.path}: corrupt shard: /partial/offsets is not non-decreasing")
+        pts = self._read("partial/points")
+        if pts.ndim != 2 or pts.shape[1] != 3 or not np.issubdtype(pts.dtype, np.floating):
+            raise ShardError(
+                f"{self.path}: corrupt shard: /partial/points has shape {pts.shape} and dtype {pts.dtype}, "
+                "expected (N, 3) floats"
+            )
+        if V and int(off[-1]) > pts.shape[0]:
+            raise ShardError(
+                f"{self.path}: corrupt shard: /partial/offsets points past the end of /partial/points"
+            )
+        for conv in self.conventions:
+            g = self._f["grids"][conv]
+            for kind in (*GRID_KINDS, "origin", "voxel_size"):
+                if kind not in g:
+                    raise ShardError(
+                        f"{self.path}: corrupt shard: missing dataset '/grids/{conv}/{kind}'"
+                    )
+                if g[kind].shape[0] != V:
+                    raise ShardError(
+                        f"{self.path}: corrupt shard: /grids/{conv}/{kind} has {g[kind].shape[0]} rows, expected {V}"
+                    )
+        for name in ("config", "versions"):
+            try:
+                json.loads(self._f.attrs.get(name, "{}"))
+            except (TypeError, ValueError):
+                raise ShardError(
+                    f"{self.path}: corrupt shard: the '{name}' attribute is not JSON"
+                ) from None
 
     def _read(self, name: str) -> Any:
         try:

@@ -641,7 +641,6 @@ def _empty_h5(d: Path) -> Path:
 
 #: The Shard reader (scdata/shard.py, a core module) lets these escape as KeyError / ValueError /
 #: IndexError / JSONDecodeError instead of ShardError; the split and render paths do name the file.
-CORE_SHARD = "scdata/shard.py Shard: raw exception, not ShardError (core module; reported)"
 GOOD_SHARD: Path = Path()  # set by the module fixture
 GOOD_SPLIT: Path = Path()
 
@@ -712,7 +711,6 @@ SHARDS: list[Bad] = [
         "no /grids/varley/gt_filled",
         r"corrupt|missing|no grid",
         _shard_variant(_del("grids/varley/gt_filled")),
-        pending=CORE_SHARD,
     ),
     Bad(
         "shard_missing_surface",
@@ -727,7 +725,6 @@ SHARDS: list[Bad] = [
         "/partial/points stored as strings",
         r"corrupt|dtype",
         _shard_variant(_replace("partial/points", np.array(["a"] * 9, dtype=h5py.string_dtype()))),
-        pending=CORE_SHARD,
     ),
     Bad(
         "shard_offsets_wrong_shape",
@@ -735,7 +732,6 @@ SHARDS: list[Bad] = [
         "/partial/offsets shorter than views + 1",
         r"corrupt|offsets",
         _shard_variant(_replace("partial/offsets", np.array([0, 1], np.int64))),
-        pending=CORE_SHARD,
     ),
     Bad(
         "shard_config_not_json",
@@ -743,7 +739,6 @@ SHARDS: list[Bad] = [
         "config attribute that is not JSON",
         r"corrupt|config",
         _shard_variant(_attr("config", "{not json")),
-        pending=CORE_SHARD,
     ),
     Bad(
         "split_truncated",
@@ -1055,17 +1050,15 @@ def test_bad_shard(tmp_path: Path, bad: Bad, good: dict[str, Path]) -> None:
     out = tmp_path / "split"
     from scdata.splits.assign import SplitConfig
 
-    if bad.name == "shard_config_not_json":  # split never reads config; render does
+    if bad.name == "shard_config_not_json":  # render redoes it rather than crashing
         from scdata.render.pipeline import shard_status
 
-        assert shard_status(p, CFG) == "broken"  # redone by render, not a crash
-        pytest.xfail(bad.pending)
+        assert shard_status(p, CFG) == "broken"
     with pytest.raises((ShardError, SplitError)) as ei2:
         make_splits(d, out, SplitConfig(holdout_fraction=0.3, n_val_objects=1))
     assert p.name in str(ei2.value) and "also in" not in str(ei2.value), str(ei2.value)
     assert listing(out) == []
-    if not isinstance(direct, ShardError):
-        pytest.xfail(bad.pending)
+    assert isinstance(direct, ShardError)
 
 
 @pytest.mark.parametrize(

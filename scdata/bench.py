@@ -1,0 +1,434 @@
+"""The bench loop: run adapters over splits, score every completion, keep what a report needs.
+
+For each adapter and split (:func:`run_bench`): select the samples (all, or a seeded random
+subset of ``limit``), and go through them in chunks of ``chunk_size``; within a chunk, batches
+of ``batch_size`` are prepared (:func:`scdata.adapters.prepare.prepare_input`), completed by the
+model, checked and turned into camera-frame completions
+(:func:`scdata.adapters.prepare.to_completion`), and scored with
+:func:`scdata.metrics.scoring.score_sample` (the same rows as ``scdata score``) on a small thread
+pool while the model works on the next batch. Each finished chunk is written as
+``runs/<adapter>/<split>/chunk_<start>.csv`` (+ ``.json`` with its timings); a rerun with the
+same adapter name, split file, sample selection and score config skips finished chunks
+(resumable), so an interrupted run loses at most one chunk per (adapter, split).
+
+Bad model output never stops the run: when ``complete`` raises for a batch, the batch is
+retried one sample at a time so only the culprit fails; a sample with no output, a wrong
+shape, NaN / inf, or a conversion error is recorded with ``status="failed"`` and the reason
+(``adapter: ...``) in its row, and counted in the report.
+
+Timings per (adapter, split): ``model_s`` (inside ``complete``), ``convert_s`` (checking and
+converting outputs, including the seed's sampler for implicit outputs, which calls the model's
+function), ``prepare_s`` (reading samples and preparing inputs), ``score_s`` (summed scoring
+time, partly overlapped with the model) and ``wall_s``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+import zlib
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from scdata.adapters.base import Adapter, ModelInput, Output
+from scdata.adapters.prepare import completion_points, prepare_input, to_completion
+from scdata.adapters.registry import unique_names
+from scdata.adapters.sampling import SamplerConfig
+from scdata.completion import Completion
+from scdata.metrics.scoring import (
+    ScoreConfig,
+    atomic_write_text,
+    read_rows_csv,
+    score_columns,
+    score_sample,
+    write_rows_csv,
+)
+from scdata.splits.reader import Sample, Split, open_split
+
+DEFAULT_SPLITS = ("train_views", "holdout_views", "holdout_models")
+BENCH_FORMAT = "scdata-bench"
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """How a bench runs. ``limit``: at most this many samples per split (seeded random subset,
+    seed ``seed`` and the split name); ``gallery``: samples per gallery (picked from the last
+    split, the same for every adapter); ``score_workers``: threads scoring while the model
+    runs; ``sampler``: the base sampler settings for implicit outputs (None: the paper's)."""
+
+    splits: tuple[str, ...] = DEFAULT_SPLITS
+    limit: int | None = None
+    seed: int = 0
+    batch_size: int = 16
+    chunk_size: int = 128
+    score: ScoreConfig = field(default_factory=ScoreConfig)
+    sampler: SamplerConfig | None = None
+    gallery: int = 4
+    score_workers: int = 2
+    resume: bool = True
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        if not self.splits:
+            raise ValueError("BenchConfig: give at least one split")
+        if self.limit is not None and self.limit < 1:
+            raise ValueError(f"BenchConfig: limit must be >= 1, got {self.limit}")
+        if self.batch_size < 1 or self.chunk_size < 1 or self.score_workers < 1:
+            raise ValueError("BenchConfig: batch_size, chunk_size, score_workers must be >= 1")
+
+
+@dataclass
+class Timings:
+    n: int = 0
+    model_s: float = 0.0
+    convert_s: float = 0.0
+    prepare_s: float = 0.0
+    score_s: float = 0.0
+    wall_s: float = 0.0
+
+    def add(self, other: Timings) -> None:
+        for k, v in asdict(other).items():
+            setattr(self, k, getattr(self, k) + v)
+
+    def per_second(self, what: str) -> float:
+        t = float(getattr(self, what))
+        return self.n / t if t > 0 else float("nan")
+
+
+@dataclass
+class RunResult:
+    """One (adapter, split): its rows, timings, failure count and resume bookkeeping."""
+
+    adapter: str
+    split: str
+    rows: list[dict[str, Any]]
+    timings: Timings
+    chunks_total: int
+    chunks_resumed: int
+
+    @property
+    def n_failed(self) -> int:
+        return sum(1 for r in self.rows if r.get("status") != "ok")
+
+
+@dataclass
+class BenchResult:
+    out_dir: Path
+    config: BenchConfig
+    adapters: list[str]
+    splits: list[str]
+    runs: list[RunResult]
+    split_paths: dict[str, Path]
+    gallery: dict[str, list[int]]  # split -> sample indices shown
+
+    @property
+    def rows(self) -> list[dict[str, Any]]:
+        return [r for run in self.runs for r in run.rows]
+
+
+def bench_columns(config: ScoreConfig) -> list[str]:
+    """The bench's CSV columns: ``adapter``, the scoring columns, ``model_s`` per sample."""
+    return ["adapter", *score_columns(config), "model_s"]
+
+
+def split_file(split_dir: str | os.PathLike[str], split: str) -> Path:
+    p = Path(split_dir) / f"{split}.h5"
+    if not p.is_file():
+        have = sorted(q.stem for q in Path(split_dir).glob("*.h5"))
+        raise FileNotFoundError(f"{p}: no split {split!r} in {split_dir} (has {have})")
+    return p
+
+
+def select_indices(n: int, limit: int | None, seed: int, split: str) -> list[int]:
+    """All ``n`` indices, or a sorted seeded random subset of ``limit`` (keyed by the split name)."""
+    if limit is None or limit >= n:
+        return list(range(n))
+    rng = np.random.default_rng([int(seed) & 0xFFFFFFFF, zlib.crc32(split.encode())])
+    return sorted(int(i) for i in rng.choice(n, limit, replace=False))
+
+
+def _runs(idx: Sequence[int]) -> Iterator[tuple[int, int]]:
+    """Contiguous ``(start, count)`` runs of sorted indices."""
+    i = 0
+    while i < len(idx):
+        j = i
+        while j + 1 < len(idx) and idx[j + 1] == idx[j] + 1:
+            j += 1
+        yield idx[i], j - i + 1
+        i = j + 1
+
+
+def read_samples(split: Split, idx: Sequence[int]) -> list[Sample]:
+    out: list[Sample] = []
+    for start, count in _runs(idx):
+        out.extend(split.get_chunk(start, count))
+    return out
+
+
+def _fingerprint(adapter: str, path: Path, idx: Sequence[int], cfg: BenchConfig) -> str:
+    st = path.stat()
+    d = {
+        "adapter": adapter,
+        "split": str(path.resolve()),
+        "size": st.st_size,
+        "mtime_ns": st.st_mtime_ns,
+        "indices": hashlib.sha256(np.asarray(idx, np.int64).tobytes()).hexdigest(),
+        "score": cfg.score.to_dict(),
+        "sampler": None if cfg.sampler is None else asdict(cfg.sampler),
+        "seed": cfg.seed,
+        "chunk_size": cfg.chunk_size,
+    }
+    return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def _failed_row(sample: Sample, reason: str, cfg: ScoreConfig) -> dict[str, Any]:
+    row = score_sample(sample, None, cfg)
+    row.update(status="failed", reason=f"adapter: {reason}")
+    return row
+
+
+def _complete_batch(
+    adapter: Adapter, inputs: Sequence[ModelInput]
+) -> tuple[list[Output | BaseException | None], float]:
+    """Call ``complete``; on an exception or a wrong-length answer, retry one input at a time.
+    Returns one output (or the exception / None) per input and the time spent in the model."""
+    t0 = time.perf_counter()
+    try:
+        outs = list(adapter.complete(inputs))
+        if len(outs) == len(inputs):
+            return list(outs), time.perf_counter() - t0
+        bad: BaseException = ValueError(
+            f"complete() returned {len(outs)} outputs for {len(inputs)} inputs"
+        )
+    except Exception as e:
+        bad = e
+    if len(inputs) == 1:
+        return [bad], time.perf_counter() - t0
+    res: list[Output | BaseException | None] = []
+    for inp in inputs:
+        try:
+            o = list(adapter.complete([inp]))
+            res.append(
+                o[0]
+                if len(o) == 1
+                else ValueError(f"complete() returned {len(o)} outputs for 1 input")
+            )
+        except Exception as e:
+            res.append(e)
+    return res, time.perf_counter() - t0
+
+
+def _score_timed(
+    sample: Sample, comp: Completion, cfg: ScoreConfig
+) -> tuple[dict[str, Any], float]:
+    t0 = time.perf_counter()
+    row = score_sample(sample, comp, cfg)
+    return row, time.perf_counter() - t0
+
+
+def run_chunk(
+    adapter: Adapter,
+    name: str,
+    split: Split,
+    idx: Sequence[int],
+    cfg: BenchConfig,
+    pool: ThreadPoolExecutor,
+    gallery_dir: Path | None = None,
+    gallery_idx: frozenset[int] = frozenset(),
+    on_batch: Callable[[int], None] | None = None,
+) -> tuple[list[dict[str, Any]], Timings]:
+    """Complete and score the samples ``idx`` of ``split``; rows in ``idx`` order."""
+    t = Timings(n=len(idx))
+    t_wall = time.perf_counter()
+    sc = cfg.score
+    slots: list[dict[str, Any] | Future[tuple[dict[str, Any], float]]] = []
+    per_sample_model: list[float] = []
+    for b in range(0, len(idx), cfg.batch_size):
+        bidx = idx[b : b + cfg.batch_size]
+        t0 = time.perf_counter()
+        samples = read_samples(split, bidx)
+        inputs: list[ModelInput | BaseException] = []
+        for s in samples:
+            try:
+                inputs.append(prepare_input(s, adapter.input_spec, cfg.seed))
+            except Exception as e:
+                inputs.append(e)
+        t.prepare_s += time.perf_counter() - t0
+        good = [i for i in inputs if isinstance(i, ModelInput)]
+        outs: list[Output | BaseException | None] = []
+        dt = 0.0
+        if good:
+            outs, dt = _complete_batch(adapter, good)
+        t.model_s += dt
+        it = iter(outs)
+        t0 = time.perf_counter()
+        for s, inp in zip(samples, inputs):
+            per_sample_model.append(dt / max(1, len(good)))
+            if isinstance(inp, BaseException):
+                slots.append(_failed_row(s, f"preparing the input: {inp}", sc))
+                continue
+            out = next(it)
+            if isinstance(out, BaseException):
+                slots.append(_failed_row(s, f"{type(out).__name__}: {out}", sc))
+                continue
+            try:
+                comp = to_completion(out, inp, s, cfg.sampler, source=name)  # type: ignore[arg-type]
+            except Exception as e:
+                slots.append(_failed_row(s, str(e), sc))
+                continue
+            if gallery_dir is not None and s.index in gallery_idx:
+                save_gallery_item(gallery_dir, s.index, comp, s)
+            slots.append(pool.submit(_score_timed, s, comp, sc))
+        t.convert_s += time.perf_counter() - t0
+        if on_batch is not None:
+            on_batch(len(bidx))
+    rows: list[dict[str, Any]] = []
+    for slot, ms in zip(slots, per_sample_model):
+        if isinstance(slot, Future):
+            row, st = slot.result()
+            t.score_s += st
+        else:
+            row = slot
+        row = {"adapter": name, **row, "split": split.split_name, "model_s": ms}
+        rows.append(row)
+    t.wall_s = time.perf_counter() - t_wall
+    return rows, t
+
+
+def save_gallery_item(folder: Path, index: int, comp: Completion, sample: Sample) -> Path:
+    """The completion's display points (camera frame) as ``<folder>/<index>.npz``."""
+    pts, conf = completion_points(comp, sample)
+    folder.mkdir(parents=True, exist_ok=True)
+    p = folder / f"{index}.npz"
+    tmp = folder / f".{index}.npz.tmp-{os.getpid()}"
+    with open(tmp, "wb") as f:
+        np.savez(
+            f,
+            points=pts,
+            confidence=conf if conf is not None else np.ones(len(pts), np.float32),
+            has_confidence=np.array(conf is not None),
+        )
+    os.replace(tmp, p)
+    return p
+
+
+def run_bench(
+    adapters: Sequence[Adapter],
+    split_dir: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    config: BenchConfig | None = None,
+    log: Callable[[str], None] | None = None,
+) -> BenchResult:
+    """Run every adapter over every split of ``config.splits`` under ``split_dir`` (see the
+    module docstring); rows and timings in ``out_dir/runs``. Returns a :class:`BenchResult`
+    (:func:`scdata.report.html.write_report` turns it into the report)."""
+    from tqdm.auto import tqdm
+
+    cfg = config or BenchConfig()
+    names = unique_names(adapters)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {s: split_file(split_dir, s) for s in cfg.splits}
+    sel: dict[str, list[int]] = {}
+    for s, p in paths.items():
+        with open_split(p, grids=None) as sp:
+            for c in cfg.score.conventions:
+                if c not in sp.conventions:
+                    raise ValueError(f"{p}: no grid convention {c!r} (has {sp.conventions})")
+            sel[s] = select_indices(len(sp), cfg.limit, cfg.seed, s)
+    gal_split = cfg.splits[-1]
+    g_rng = np.random.default_rng(cfg.seed)
+    pool_idx = sel[gal_split]
+    k = min(cfg.gallery, len(pool_idx))
+    gallery = (
+        {gal_split: sorted(int(i) for i in g_rng.choice(pool_idx, k, replace=False))} if k else {}
+    )
+    total = sum(len(v) for v in sel.values()) * len(adapters)
+    bar = tqdm(total=total, unit="sample", desc="bench", disable=not cfg.progress)
+    runs: list[RunResult] = []
+    try:
+        with ThreadPoolExecutor(max_workers=cfg.score_workers) as pool:
+            for adapter, name in zip(adapters, names):
+                for s, path in paths.items():
+                    bar.set_postfix_str(f"{name} / {s}")
+                    runs.append(
+                        _run_one(
+                            adapter, name, s, path, sel[s], cfg, out, pool, gallery, bar.update
+                        )
+                    )
+                    if log is not None:
+                        r = runs[-1]
+                        log(
+                            f"{name} / {s}: {len(r.rows)} samples, {r.n_failed} not ok, "
+                            f"model {r.timings.per_second('model_s'):.1f} samples/s, "
+                            f"scoring {r.timings.per_second('score_s'):.1f} samples/s"
+                            + (f" ({r.chunks_resumed} chunks resumed)" if r.chunks_resumed else "")
+                        )
+    finally:
+        bar.close()
+    meta = {
+        "format": BENCH_FORMAT,
+        "adapters": names,
+        "splits": list(cfg.splits),
+        "split_paths": {s: str(p) for s, p in paths.items()},
+        "limit": cfg.limit,
+        "seed": cfg.seed,
+        "gallery": gallery,
+    }
+    atomic_write_text(out / "runs" / "bench.json", json.dumps(meta, indent=2))
+    return BenchResult(out, cfg, names, list(cfg.splits), runs, paths, gallery)
+
+
+def _run_one(
+    adapter: Adapter,
+    name: str,
+    split: str,
+    path: Path,
+    idx: list[int],
+    cfg: BenchConfig,
+    out: Path,
+    pool: ThreadPoolExecutor,
+    gallery: dict[str, list[int]],
+    update: Callable[[int], Any],
+) -> RunResult:
+    d = out / "runs" / name / split
+    fp = _fingerprint(name, path, idx, cfg)
+    meta = d / "meta.json"
+    if d.exists():
+        old = json.loads(meta.read_text()).get("fingerprint") if meta.is_file() else None
+        if not cfg.resume or old != fp:
+            import shutil
+
+            shutil.rmtree(d)
+    d.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(meta, json.dumps({"fingerprint": fp, "adapter": name, "split": split}))
+    gdir = d / "gallery"
+    gidx = frozenset(gallery.get(split, []))
+    cols = bench_columns(cfg.score)
+    rows: list[dict[str, Any]] = []
+    total = Timings()
+    starts = list(range(0, len(idx), cfg.chunk_size))
+    resumed = 0
+    with open_split(path) as sp:
+        for c0 in starts:
+            part = idx[c0 : c0 + cfg.chunk_size]
+            csv_p, js_p = d / f"chunk_{c0:08d}.csv", d / f"chunk_{c0:08d}.json"
+            if csv_p.is_file() and js_p.is_file():
+                rows.extend(read_rows_csv(csv_p))
+                total.add(Timings(**json.loads(js_p.read_text())))
+                resumed += 1
+                update(len(part))
+                continue
+            r, t = run_chunk(adapter, name, sp, part, cfg, pool, gdir, gidx, on_batch=update)
+            atomic_write_text(js_p, json.dumps(asdict(t)))
+            write_rows_csv(r, csv_p, cols)  # written last: the chunk's "done" marker
+            rows.extend(r)
+            total.add(t)
+    return RunResult(name, split, rows, total, len(starts), resumed)

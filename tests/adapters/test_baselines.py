@@ -1,0 +1,108 @@
+"""Built-in baselines on analytic shapes (sphere, box) seen from a camera at the origin, and the
+voxel wrapper: real geometric assertions against independent point metrics."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from scdata.adapters.base import InputSpec, MeshOutput, ModelInput
+from scdata.adapters.baselines import ExtrudeAdapter, MirrorAdapter, PartialAdapter
+from scdata.adapters.voxel import VoxelFillAdapter, fill_backward, grid_mesh, partial_grid
+from scdata.metrics import point_metrics
+
+CENTER = np.array([0.02, -0.01, 1.0])
+
+
+def sphere(n: int = 20000, r: float = 0.1, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(visible points, all surface points) of a sphere at CENTER, camera at the origin."""
+    d = np.random.default_rng(seed).normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    pts = CENTER + r * d
+    vis = (d * pts).sum(axis=1) < 0
+    return pts[vis], pts
+
+
+def box(n: int = 20000, seed: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    h = np.array([0.08, 0.05, 0.06])
+    face = rng.integers(0, 6, n)
+    u = rng.uniform(-1, 1, (n, 3))
+    ax, sign = face % 3, np.where(face < 3, 1.0, -1.0)
+    u[np.arange(n), ax] = sign
+    nrm = np.zeros((n, 3))
+    nrm[np.arange(n), ax] = sign
+    R = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    pts, nrm = (u * h) @ R.T + CENTER, nrm @ R.T
+    return pts[(nrm * pts).sum(axis=1) < 0], pts
+
+
+def _inp(p: np.ndarray) -> ModelInput:
+    return ModelInput("x/0_0_0", p.astype(np.float32), "camera", None, np.eye(4))
+
+
+# (shape, recall gain at 2 cm required of mirror): a box in a random pose is a hard case for
+# one reflection (only some of its hidden faces come back), a sphere an easy one.
+@pytest.mark.parametrize(("shape", "mirror_gain"), [(sphere, 0.1), (box, 0.02)])
+def test_mirror_and_extrude_improve_recall(shape: object, mirror_gain: float) -> None:
+    part, gt = shape()  # type: ignore[operator]
+    base = point_metrics(part, gt, (0.01, 0.02))
+    assert base.d1_l1_mean < 1e-9  # the partial lies on the surface: d1 = 0 ...
+    assert base.d2_l1_mean > 0.005  # ... but misses the back: d2 > 0
+    for ad in (MirrorAdapter(), ExtrudeAdapter()):
+        pts, conf = ad.complete_points(part)
+        assert len(conf) == len(pts) and conf.min() >= 0 and conf.max() == 1.0
+        m = point_metrics(pts, gt, (0.01, 0.02))
+        gain = mirror_gain if isinstance(ad, MirrorAdapter) else 0.2
+        assert m.fscores[1].recall > base.fscores[1].recall + gain, type(ad).__name__
+        assert m.d2_l1_mean < 0.8 * base.d2_l1_mean, type(ad).__name__
+
+
+def test_mirror_finds_the_sphere_plane() -> None:
+    part, _ = sphere()
+    plane = MirrorAdapter().fit_plane(part)
+    assert plane is not None
+    v = CENTER / np.linalg.norm(CENTER)
+    assert plane.normal @ v > 0.95  # the plane faces the camera ...
+    assert abs(plane.offset - CENTER @ plane.normal) < 0.02  # ... and passes near the centre
+
+
+def test_partial_is_identity() -> None:
+    part, _ = sphere()
+    (out,) = PartialAdapter().complete([_inp(part)])
+    np.testing.assert_array_equal(out.points, part.astype(np.float32))  # type: ignore[union-attr]
+
+
+def test_fill_backward_by_hand() -> None:
+    g = np.zeros((1, 4, 4, 6), bool)
+    g[0, 1, 1, 2] = True
+    g[0, 2, 2, 4] = True
+    f = fill_backward(g, depth=2)[0]
+    assert f[1, 1].tolist() == [False, False, True, True, False, False]
+    assert f[2, 2].tolist() == [False, False, False, False, True, True]
+    f = fill_backward(g)[0]  # down to the deepest occupied z (4)
+    assert f[1, 1].tolist() == [False, False, True, True, True, False]
+    assert f.sum() == 3 + 1
+
+
+def test_voxel_wrapper_mesh_matches_grid() -> None:
+    part, gt = sphere()
+    grid, spec = partial_grid(part)
+    assert grid.shape == (40, 40, 40) and spec.convention == "varley"
+    cube = np.zeros((40, 40, 40), bool)
+    cube[10:20, 10:20, 10:20] = True
+    v, f = grid_mesh(cube, spec)  # type: ignore[misc]
+    import trimesh
+
+    mesh = trimesh.Trimesh(v, f, process=False)
+    assert mesh.is_watertight and mesh.volume > 0  # closed, normals outward
+    np.testing.assert_allclose(mesh.volume, 1000 * spec.voxel_size**3, rtol=0.1)
+    idx = (v - np.asarray(spec.origin)) / spec.voxel_size
+    # the level-0.5 surface of a box of voxels 10..19 lies halfway between centres: 10 .. 20
+    assert idx.min() >= 10 - 1e-6 and idx.max() <= 20 + 1e-6
+    ad = VoxelFillAdapter()
+    assert ad.input_spec == InputSpec(n_points=None, frame="camera")
+    (out,) = ad.complete([_inp(part)])
+    assert isinstance(out, MeshOutput) and len(out.faces) > 0
+    m = point_metrics(out.vertices, gt, (0.02,))
+    assert m.d1_l1_mean < 0.03  # the filled columns stay on the object

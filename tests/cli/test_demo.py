@@ -1,0 +1,32 @@
+"""``scdata demo`` end to end on a tiny subset (6 objects, 3 views): render, split, bench, report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from scdata.cli.demo import DEMO_ADAPTERS, run_demo
+from scdata.cli.main import build_parser
+from scdata.splits.assign import SplitConfig
+
+
+def test_demo_small(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "demo"
+    objs = ["soup_can", "cracker_box", "orange", "mug", "bowl", "banana"]
+    rc = run_demo(out, views="first:3", limit=3, progress=False, objects=objs,
+                  split_config=SplitConfig(seed=0, n_val_objects=1))  # fmt: skip
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert f"report: {out / 'report' / 'report.html'}" in printed
+    md = (out / "report" / "report.md").read_text()
+    for name in DEMO_ADAPTERS:
+        assert f"| {name} |" in md
+    assert "| oracle | 1.000 [1.000, 1.000] |" in md
+    assert (out / "report" / "figures" / "gallery.png").is_file()
+    assert (out / "splits" / "manifest.json").is_file()
+
+
+def test_demo_cli_defaults() -> None:
+    a = build_parser().parse_args(["demo"])
+    assert a.views == "every:12" and a.limit == 120 and a.out == "scdata-demo"
