@@ -6,7 +6,7 @@
    is put on ``sys.path`` first, as ``python -m`` does, so ``examples.example_adapter:Factory``
    works from a clone) and take ``Attr``;
 2. a built-in name (:data:`BUILTIN_ADAPTERS`: ``partial``, ``oracle``, ``mirror``, ``extrude``,
-   ``voxel-fill``);
+   ``voxel-fill``, ``hypernet``);
 3. the name of an entry point in the group :data:`ENTRY_POINT_GROUP` (``scdata.adapters``) of an
    installed package, e.g. in its ``pyproject.toml``::
 
@@ -40,6 +40,8 @@ BUILTIN_ADAPTERS: dict[str, str] = {
     "mirror": "scdata.adapters.baselines:MirrorAdapter",
     "extrude": "scdata.adapters.baselines:ExtrudeAdapter",
     "voxel-fill": "scdata.adapters.voxel:VoxelFillAdapter",
+    # the seed's hypernetwork (needs torch: scdata[model]); --adapter-arg checkpoint=RUN/best.pt
+    "hypernet": "scdata.adapters.hypernet.adapter:HypernetAdapter",
 }
 
 

@@ -1,0 +1,279 @@
+"""The seed's hypernetwork: generated weights, the implicit layer's semantics, the geometry-aware
+block, determinism, resume, the adapter, and a short training run that must learn."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from scdata.adapters.base import ImplicitOutput, ModelInput  # noqa: E402
+from scdata.adapters.hypernet.adapter import HypernetAdapter, surface_jaccard  # noqa: E402
+from scdata.adapters.hypernet.model import (  # noqa: E402
+    PAPER,
+    TINY,
+    GeometryEdges,
+    Hypernet,
+    HypernetConfig,
+    ImplicitFunction,
+    implicit_forward,
+    knn_indices,
+)
+from scdata.adapters.hypernet.train import (  # noqa: E402
+    QueryConfig,
+    TrainConfig,
+    load_checkpoint,
+    make_queries,
+    normalized_input,
+    train,
+)
+from scdata.grids import Normalization  # noqa: E402
+
+#: A very small network for the fast tests (the tiny config with fewer points and channels).
+MICRO = replace(
+    TINY,
+    name="micro",
+    n_input_points=256,
+    grouper_channels=(4, 8, 8, 8, 16),
+    grouper_points=(64, 16),
+    embed_dim=16,
+    global_dim=32,
+)
+
+
+@pytest.fixture(autouse=True)
+def _threads() -> None:
+    torch.set_num_threads(2)
+
+
+def test_import_does_not_load_torch() -> None:
+    code = "import sys, scdata, scdata.adapters, scdata.adapters.hypernet; print('torch' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+@pytest.mark.parametrize("cfg", [MICRO, TINY])
+def test_generated_weight_shapes(cfg: HypernetConfig) -> None:
+    torch.manual_seed(0)
+    model = Hypernet(cfg).eval()
+    x = torch.rand(3, cfg.n_input_points, 3) - 0.5
+    params = model.generate(x)
+    assert [tuple(w.shape) for w, _, _ in params] == [(3, 32, 3), (3, 32, 32), (3, 1, 32)]
+    assert [tuple(b.shape) for _, b, _ in params] == [(3, 32), (3, 32), (3, 1)]
+    assert [tuple(s.shape) for _, _, s in params] == [(3, 32), (3, 32), (3, 1)]
+    logits = model(x, torch.rand(3, 50, 3))
+    assert logits.shape == (3, 50)
+    # different clouds give different functions
+    assert not torch.allclose(params[0][0][0], params[0][0][1])
+
+
+def test_paper_config_is_the_papers() -> None:
+    assert (PAPER.embed_dim, PAPER.num_heads, PAPER.depth) == (384, 6, 4)
+    assert PAPER.implicit_layers == [(3, 32), (32, 32), (32, 1)]
+    assert PAPER.n_geo_blocks == 1 and TINY.n_geo_blocks == 1
+
+
+def test_implicit_layer_semantics_hand_built() -> None:
+    """y = ((W x) * s) + b per layer, LeakyReLU(0.2) between layers, sigmoid at the end."""
+    W1 = torch.tensor([[[1.0, 0.0, 0.0], [0.0, -2.0, 0.0]]])  # (1, out=2, in=3)
+    s1 = torch.tensor([[2.0, 0.5]])
+    b1 = torch.tensor([[0.0, 1.0]])
+    W2 = torch.tensor([[[1.0, 1.0]]])  # (1, 1, 2)
+    s2 = torch.tensor([[3.0]])
+    b2 = torch.tensor([[-1.0]])
+    x = torch.tensor([[[1.0, 2.0, 3.0], [-1.0, -1.0, 0.0]]])  # (1, Q=2, 3)
+    # point 1: W1 x = (1, -4); * s = (2, -2); + b = (2, -1); lrelu = (2, -0.2); W2 h = 1.8;
+    #          * 3 = 5.4; - 1 = 4.4.
+    # point 2: W1 x = (-1, 2); * s = (-2, 1); + b = (-2, 2); lrelu = (-0.4, 2); W2 h = 1.6;
+    #          * 3 = 4.8; - 1 = 3.8.
+    out = implicit_forward([(W1, b1, s1), (W2, b2, s2)], x)
+    torch.testing.assert_close(out, torch.tensor([[4.4, 3.8]]))
+    fn = ImplicitFunction([(W1[0], b1[0], s1[0]), (W2[0], b2[0], s2[0])])
+    torch.testing.assert_close(fn(x[0]), torch.sigmoid(torch.tensor([4.4, 3.8])))
+
+
+def test_geometry_aware_edges_match_a_naive_loop() -> None:
+    torch.manual_seed(1)
+    B, P, C, k = 2, 10, 6, 4
+    xyz = torch.rand(B, P, 3)
+    f = torch.randn(B, P, C)
+    geo = GeometryEdges(C, k, "relu")
+    knn = knn_indices(xyz, xyz, k)
+    got = geo(f, knn)
+    want = torch.empty(B, P, C)
+    theta, phi = geo.theta.weight, geo.phi.weight
+    for b in range(B):
+        for i in range(P):
+            d = ((xyz[b] - xyz[b, i]) ** 2).sum(-1)
+            nn_idx = torch.argsort(d)[:k]  # the k nearest proxies (i itself first)
+            assert set(nn_idx.tolist()) == set(knn[b, i].tolist())
+            edges = [
+                torch.relu(theta @ (f[b, j] - f[b, i]) + phi @ f[b, i] + geo.phi.bias)
+                for j in nn_idx
+            ]
+            want[b, i] = torch.stack(edges).max(dim=0).values
+    torch.testing.assert_close(got, want)
+
+
+def test_model_is_deterministic_for_a_seed() -> None:
+    x = torch.rand(2, MICRO.n_input_points, 3) - 0.5
+    q = torch.rand(2, 20, 3) - 0.5
+    outs = []
+    for _ in range(2):
+        torch.manual_seed(7)
+        outs.append(Hypernet(MICRO).eval()(x, q))
+    torch.testing.assert_close(outs[0], outs[1], rtol=0, atol=0)
+
+
+# ------------------------------------------------------------------------------- data and training
+
+
+def _render_splits(tmp: Path, names: list[str], every: int) -> Path:
+    from scdata.render.pipeline import RenderConfig, builtin_sources, render_objects
+    from scdata.splits import make_splits
+
+    cfg = RenderConfig(renderer="raycast", views=f"every:{every}", occupancy_resolution=48)
+    render_objects(builtin_sources(names), tmp / "shards", cfg, progress=False)
+    # make_splits needs a non-empty val and holdout_models split: with two training objects
+    # (soup_can, cracker_box) a third object is the validation object and a fourth the holdout.
+    lists = tmp / "lists.yaml"
+    lists.write_text(
+        f"train_model_names: [{names[0]}, {names[1]}]\n"
+        f"valid_model_names: [{names[2]}]\nholdout_model_names: [{names[3]}]\n"
+    )
+    make_splits(tmp / "shards", tmp / "splits", None, lists)
+    return tmp / "splits"
+
+
+@pytest.fixture(scope="module")
+def splits(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return _render_splits(
+        tmp_path_factory.mktemp("hypernet"), ["soup_can", "cracker_box", "mug", "banana"], 30
+    )
+
+
+def test_queries_labels_against_a_brute_force_distance(splits: Path) -> None:
+    from pykdtree.kdtree import KDTree
+
+    from scdata.splits.reader import Split
+
+    with Split(splits / "train_views.h5", grids=None) as sp:
+        s = sp[3]
+        rng = np.random.default_rng(0)
+        x, norm = normalized_input(s, 2048, rng)
+        assert x.shape == (2048, 3) and norm.source == "partial"
+        np.testing.assert_allclose(x.min(0).min(), -0.5, atol=0.02)  # the partial's box
+        q = QueryConfig(n_query=400, tolerance=0.02)
+        tree = KDTree(s.gt_points_object.astype(np.float64))
+        pts, lab = make_queries(s, norm, q, rng, tree)
+        assert pts.shape == (400, 3) and lab.shape == (400,)
+        gt_n = norm.apply(s.gt_points_camera)
+        d = np.sqrt(((pts[:, None, :] - gt_n[None, ::4, :]) ** 2).sum(-1)).min(1)
+        assert lab[:200].all()  # surface points
+        # every labelled-negative point is far from the (subsampled) ground truth too
+        assert (d[lab == 0] > 0.02 - 1e-5).all()
+        assert 0 < lab[200:].sum() < 200
+
+
+def test_train_is_deterministic_and_resumes(splits: Path, tmp_path: Path) -> None:
+    cfg = TrainConfig(
+        model="tiny", epochs=1, batch_size=4, query=QueryConfig(n_query=128), val_max_samples=4
+    )
+    cfg = replace(cfg, max_steps=4)
+    a = train(splits, tmp_path / "a", cfg, progress=False)
+    b = train(splits, tmp_path / "b", replace(cfg, max_steps=2), progress=False)
+    assert b.steps == 2 and (tmp_path / "b" / "last.pt").is_file()
+    b = train(splits, tmp_path / "b", replace(cfg, max_steps=4), resume=True, progress=False)
+    assert a.steps == b.steps == 4
+    wa = load_checkpoint(tmp_path / "a" / "last.pt")["model"]
+    wb = load_checkpoint(tmp_path / "b" / "last.pt")["model"]
+    for k in wa:
+        torch.testing.assert_close(wa[k], wb[k], rtol=0, atol=0, msg=k)
+    hist = json.loads((tmp_path / "a" / "history.json").read_text())
+    assert hist[-1]["step"] == 4 and np.isfinite(hist[-1]["val_loss"])
+
+
+def test_validation_must_be_the_val_split(splits: Path, tmp_path: Path) -> None:
+    cfg = TrainConfig(epochs=1, max_steps=1, batch_size=2, query=QueryConfig(n_query=64))
+    with pytest.raises(ValueError, match="validation split only"):
+        train(splits, tmp_path / "r", cfg, val_file=splits / "holdout_models.h5", progress=False)
+
+
+def test_adapter_returns_implicit_occupancy(splits: Path) -> None:
+    with pytest.raises(ValueError, match="no checkpoint"):
+        HypernetAdapter()
+    a = HypernetAdapter(untrained=True, n_points="500", iterations=3)
+    assert a.sampler == {"n_points": 500, "iterations": 3}
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(-0.5, 0.5, (2048, 3)).astype(np.float32)
+    norm = Normalization.from_points(pts, "partial")
+    inp = ModelInput("x/0_0_0", pts, "normalized", norm, np.eye(4))
+    (out,) = a.complete([inp])
+    assert isinstance(out, ImplicitOutput)
+    g = out.fn(torch.from_numpy(pts[:100]))
+    assert g.shape == (100,) and float(g.min()) >= 0 and float(g.max()) <= 1
+    with pytest.raises(ValueError, match="normalized"):
+        a.complete([replace(inp, frame="camera")])
+    j = surface_jaccard(a, splits / "train_views.h5", max_samples=2)
+    assert j.n_samples == 2 and j.split == "train_views"
+    assert all(0 <= v <= 1 for v in j.per_sample_model + j.per_sample_partial)
+    assert 0 < j.partial < 1
+
+
+def test_tiny_model_learns_on_two_objects(splits: Path, tmp_path: Path) -> None:
+    """Brief, deterministic training of the tiny config on soup_can + cracker_box.
+
+    Asserts that the loss falls and that the generated functions separate the ground-truth
+    surface from the rest of space on training views. It does NOT assert that the surface
+    Jaccard beats the partial baseline: in a CPU-sized run (a few hundred steps) the network is
+    still blurry (max occupancy below the sampler's 0.85 threshold), so the sampled cloud is
+    empty (Jaccard 0); see docs/HYPERNET.md for the measured numbers.
+    """
+    cfg = TrainConfig(
+        model="tiny",
+        epochs=10_000,
+        max_steps=LEARN_STEPS,
+        batch_size=4,
+        lr=LEARN_LR,
+        query=LEARN_QUERY,
+        val_every=1_000,
+        val_max_samples=4,
+    )
+    res = train(splits, tmp_path / "run", cfg, progress=False)
+    losses = [h["train_loss"] for h in res.history]
+    assert np.mean(losses[-3:]) < 0.85 * np.mean(losses[:2]), losses
+    again = train(splits, tmp_path / "run2", cfg, progress=False)  # deterministic
+    assert [h["train_loss"] for h in again.history] == losses
+
+    adapter = HypernetAdapter(res.last_checkpoint)
+    from scdata.splits.reader import Split, fixed_size, sample_rng
+
+    on, off = [], []
+    with Split(splits / "train_views.h5", grids=None) as sp:
+        for i in range(0, len(sp), max(1, len(sp) // 6)):
+            s = sp[i]
+            norm = Normalization.from_points(s.partial_points, "partial")
+            pts = norm.apply(fixed_size(s.partial_points, 2048, sample_rng(0, i))).astype(
+                np.float32
+            )
+            (out,) = adapter.complete([ModelInput(s.sample_id, pts, "normalized", norm, np.eye(4))])
+            assert isinstance(out, ImplicitOutput)
+            gt = torch.from_numpy(norm.apply(s.gt_points_camera[::16]).astype(np.float32))
+            rng = np.random.default_rng(i)
+            far = torch.from_numpy(rng.uniform(-1, 1, (len(gt), 3)).astype(np.float32))
+            with torch.no_grad():
+                on.append(float(out.fn(gt).mean()))
+                off.append(float(out.fn(far).mean()))
+    assert np.mean(on) > np.mean(off) + 0.2, (on, off)
+
+
+LEARN_STEPS = 60
+LEARN_LR = 3e-3
+LEARN_QUERY = QueryConfig(n_query=1024, tolerance=0.02, noise_std=0.05)
