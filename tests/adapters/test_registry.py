@@ -28,6 +28,12 @@ def test_parse_values() -> None:
 
 def test_builtins_and_module_factory() -> None:
     for n in registry.BUILTIN_ADAPTERS:
+        if n == "hypernet":  # needs torch and a checkpoint; random weights for a pipeline check
+            pytest.importorskip("torch")
+            assert load_adapter(n, {"untrained": True}).name == n
+            with pytest.raises(registry.AdapterLoadError, match="no checkpoint"):
+                load_adapter(n)
+            continue
         assert load_adapter(n).name == n
     a = load_adapter("examples.example_adapter:Factory", {"radius": 0.3})
     assert a.name == "example-sphere" and a.radius == 0.3  # type: ignore[attr-defined]
