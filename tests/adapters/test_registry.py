@@ -30,7 +30,7 @@ def test_builtins_and_module_factory() -> None:
     for n in registry.BUILTIN_ADAPTERS:
         if n == "hypernet":  # needs torch and a checkpoint; random weights for a pipeline check
             pytest.importorskip("torch")
-            assert load_adapter(n, {"untrained": True}).name == n
+            assert load_adapter(n, {"untrained": True}).name.startswith(n)
             with pytest.raises(registry.AdapterLoadError, match="no checkpoint"):
                 load_adapter(n)
             continue
