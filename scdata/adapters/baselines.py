@@ -151,7 +151,14 @@ class MirrorPlane:
 class MirrorAdapter:
     """Symmetry completion (after Bohg et al. 2011): reflect the partial through a plane.
 
-    Candidate plane normals: ``n_directions`` directions spread over the hemisphere facing away
+    ``plane="view"`` (default): the plane is perpendicular to the viewing direction ``v``
+    (camera -> centroid) and passes through the ``rim_percentile``-th percentile depth along ``v`` of the partial's
+    silhouette-rim points (rim cells also hold front points seen at grazing angles; the
+    deepest rim points lie nearest the true contour), where a closed surface folds from its front to its back: the front
+    is mirrored behind itself. Exact for bodies of revolution seen from the side and for
+    spheres; for a box seen face-on it adds nothing (the rim lies on the front face).
+
+    ``plane="search"``: a search over planes. Candidate plane normals: ``n_directions`` directions spread over the hemisphere facing away
     from the camera, the view direction and the partial's three principal axes. Each candidate
     plane starts through the partial's silhouette rim (the ``rim_percentile``-th percentile of the rim points
     along the normal: a closed surface folds from front to back there) and is shifted back along its
@@ -180,7 +187,11 @@ class MirrorAdapter:
         cells: int = 32,
         rim_percentile: float = 90.0,
         seed: int = 0,
+        plane: str = "view",
     ) -> None:
+        if plane not in ("view", "search"):
+            raise ValueError(f"MirrorAdapter: plane must be 'view' or 'search', got {plane!r}")
+        self.plane = plane
         if n_directions < 1 or n_offsets < 1 or search_points < 1 or cells < 4:
             raise ValueError(
                 "MirrorAdapter: n_directions, n_offsets, search_points >= 1, cells >= 4"
@@ -192,7 +203,10 @@ class MirrorAdapter:
         self.margin = margin
         self.novelty = novelty
         self.cells = cells
-        self.rim_percentile = rim_percentile
+        # default: the median rim depth for the view plane, the 90th percentile for the search
+        self.rim_percentile = (
+            (50.0 if plane == "view" else 90.0) if rim_percentile is None else rim_percentile
+        )
         self.seed = seed
 
     def candidate_normals(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -210,6 +224,8 @@ class MirrorAdapter:
         p = np.asarray(points, np.float64)
         if len(p) < 3:
             return None
+        if self.plane == "view":
+            return self._view_plane(p)
         rng = np.random.default_rng(self.seed)
         sub = (
             p
@@ -256,6 +272,17 @@ class MirrorAdapter:
                 best = MirrorPlane(n, float(offsets[k]), novel, float(bad_frac[k]), coverage)
                 best_score = score
         return best
+
+    def _view_plane(self, p: NDArray[np.float64]) -> MirrorPlane | None:
+        v = view_direction(p)
+        dm = ViewDepthMap.build(p, self.cells)
+        rim = p[dm.on_edge(p)]
+        if len(rim) < 3:
+            rim = p
+        d = float(np.percentile(rim @ v, self.rim_percentile))
+        refl = p - 2.0 * (p @ v - d)[:, None] * v
+        novel = float(((refl - p) @ v > 0).mean())
+        return MirrorPlane(v, d, novel, 0.0, 1.0)
 
     def complete_points(
         self, points: NDArray[np.floating[Any]]
@@ -328,6 +355,17 @@ class ExtrudeAdapter:
         b = np.cross(v, a)
         ext = [float(np.ptp(points @ a)), float(np.ptp(points @ b))]
         return self.thickness_scale * min(ext)
+
+    def _view_plane(self, p: NDArray[np.float64]) -> MirrorPlane | None:
+        v = view_direction(p)
+        dm = ViewDepthMap.build(p, self.cells)
+        rim = p[dm.on_edge(p)]
+        if len(rim) < 3:
+            rim = p
+        d = float(np.percentile(rim @ v, self.rim_percentile))
+        refl = p - 2.0 * (p @ v - d)[:, None] * v
+        novel = float(((refl - p) @ v > 0).mean())
+        return MirrorPlane(v, d, novel, 0.0, 1.0)
 
     def complete_points(
         self, points: NDArray[np.floating[Any]]

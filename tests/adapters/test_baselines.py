@@ -58,13 +58,14 @@ def test_mirror_and_extrude_improve_recall(shape: object, mirror_gain: float) ->
         assert m.d2_l1_mean < 0.8 * base.d2_l1_mean, type(ad).__name__
 
 
-def test_mirror_finds_the_sphere_plane() -> None:
+@pytest.mark.parametrize(("plane_kind", "tol"), [("search", 0.02), ("view", 0.02)])
+def test_mirror_finds_the_sphere_plane(plane_kind: str, tol: float) -> None:
     part, _ = sphere()
-    plane = MirrorAdapter().fit_plane(part)
+    plane = MirrorAdapter(plane=plane_kind).fit_plane(part)
     assert plane is not None
     v = CENTER / np.linalg.norm(CENTER)
     assert plane.normal @ v > 0.95  # the plane faces the camera ...
-    assert abs(plane.offset - CENTER @ plane.normal) < 0.02  # ... and passes near the centre
+    assert abs(plane.offset - CENTER @ plane.normal) < tol  # ... and passes near the centre
 
 
 def test_partial_is_identity() -> None:
