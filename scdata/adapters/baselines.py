@@ -203,10 +203,7 @@ class MirrorAdapter:
         self.margin = margin
         self.novelty = novelty
         self.cells = cells
-        # default: the median rim depth for the view plane, the 90th percentile for the search
-        self.rim_percentile = (
-            (50.0 if plane == "view" else 90.0) if rim_percentile is None else rim_percentile
-        )
+        self.rim_percentile = rim_percentile
         self.seed = seed
 
     def candidate_normals(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
