@@ -353,17 +353,6 @@ class ExtrudeAdapter:
         ext = [float(np.ptp(points @ a)), float(np.ptp(points @ b))]
         return self.thickness_scale * min(ext)
 
-    def _view_plane(self, p: NDArray[np.float64]) -> MirrorPlane | None:
-        v = view_direction(p)
-        dm = ViewDepthMap.build(p, self.cells)
-        rim = p[dm.on_edge(p)]
-        if len(rim) < 3:
-            rim = p
-        d = float(np.percentile(rim @ v, self.rim_percentile))
-        refl = p - 2.0 * (p @ v - d)[:, None] * v
-        novel = float(((refl - p) @ v > 0).mean())
-        return MirrorPlane(v, d, novel, 0.0, 1.0)
-
     def complete_points(
         self, points: NDArray[np.floating[Any]]
     ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
