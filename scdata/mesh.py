@@ -101,9 +101,27 @@ def find_meshes(paths: list[str | os.PathLike[str]]) -> list[Path]:
     return out
 
 
+#: File stems and folders that name a mesh *kind*, not an object (the YCB archives unpack to
+#: ``<id>/google_16k/textured.obj``, ``<id>/poisson/textured.ply``, ...).
+GENERIC_STEMS = frozenset({"textured", "nontextured", "model", "mesh", "model_normalized"})
+GENERIC_DIRS = frozenset(
+    {"google_16k", "google_64k", "google_512k", "poisson", "tsdf", "meshes", "models"}
+)
+
+
 def object_name_for(path: str | os.PathLike[str]) -> str:
-    """The object name of a mesh file: its stem, minus a trailing ``_textured`` (YCB scans)."""
-    stem = Path(path).stem
+    """The object name of a mesh file: its stem, minus a trailing ``_textured`` (YCB scans).
+
+    A generic stem (``textured.obj``) takes the name of the nearest folder above it that is not
+    a mesh-kind folder: ``003_cracker_box/google_16k/textured.obj`` -> ``003_cracker_box``.
+    """
+    p = Path(path)
+    stem = p.stem
+    if stem in GENERIC_STEMS:
+        for parent in p.parents:
+            if parent.name and parent.name not in GENERIC_DIRS:
+                return parent.name
+        return stem
     for suffix in ("_textured", "_poisson_mesh"):
         if stem.endswith(suffix) and len(stem) > len(suffix):
             stem = stem[: -len(suffix)]

@@ -118,3 +118,10 @@ def test_find_meshes_prefers_one_format_per_stem(tmp_path: Path) -> None:
         find_meshes([tmp_path / "missing"])
     with pytest.raises(MeshError, match="unsupported"):
         load_mesh(tmp_path / "notes.txt")
+
+
+def test_generic_file_names_take_the_object_folder() -> None:
+    assert object_name_for("ycb/003_cracker_box/google_16k/textured.obj") == "003_cracker_box"
+    assert object_name_for("ycb/005_tomato_soup_can/poisson/textured.ply") == "005_tomato_soup_can"
+    assert object_name_for("x/006_mustard_bottle_textured.obj") == "006_mustard_bottle"
+    assert object_name_for("avocado_poisson_000.ply") == "avocado_poisson_000"
