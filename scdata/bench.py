@@ -20,26 +20,44 @@ Timings per (adapter, split): ``model_s`` (inside ``complete``), ``convert_s`` (
 converting outputs, including the seed's sampler for implicit outputs, which calls the model's
 function), ``prepare_s`` (reading samples and preparing inputs), ``score_s`` (summed scoring
 time, partly overlapped with the model) and ``wall_s``.
+
+Where it runs. Without an executor (or with one local process) everything happens here: each
+adapter is built once in this process and the chunks run one after another, scoring on the
+thread pool. With ``executor`` on Dask (``--scheduler`` / ``--local-cluster``) or ``jobs > 1``,
+every (adapter, split, chunk) is a task (:func:`scdata.parallel.parallel_map`): the task carries
+an :class:`AdapterRef` (registry reference + arguments, never the model), the worker process
+builds the adapter on first use and keeps it (:func:`worker_adapter`, one per process and
+reference), runs :func:`run_chunk` and writes the chunk's files atomically; this process only
+collects them. Adapter *objects* are refused there with a clear error (they hold model state,
+often a GPU model that does not pickle or is expensive to ship): give :class:`AdapterRef` objects.
+A task lost with a killed worker runs again; its chunk files are written by rename, so nothing
+half-written is ever read. Every worker must see the split files and ``out_dir`` at the same
+paths, and resolve the adapter reference (same install; file paths are made absolute).
+
+One run per output folder: ``out_dir`` is locked (:func:`scdata.locking.output_lock`) for the
+run; a second one raises :class:`~scdata.locking.LockError` naming the holder.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
+import threading
 import time
 import zlib
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
 from scdata.adapters.base import Adapter, ModelInput, Output
 from scdata.adapters.prepare import completion_points, prepare_input, to_completion
-from scdata.adapters.registry import unique_names
+from scdata.adapters.registry import load_adapter, unique_names
 from scdata.adapters.sampling import SamplerConfig
 from scdata.completion import Completion
 from scdata.metrics.scoring import (
@@ -50,10 +68,57 @@ from scdata.metrics.scoring import (
     score_sample,
     write_rows_csv,
 )
+from scdata.parallel import ExecutorSpec, dask_client, parallel_map
 from scdata.splits.reader import Sample, Split, open_split
 
 DEFAULT_SPLITS = ("train_views", "holdout_views", "holdout_models")
 BENCH_FORMAT = "scdata-bench"
+
+
+@dataclass(frozen=True)
+class AdapterRef:
+    """An adapter by registry reference (:func:`scdata.adapters.registry.load_adapter`: a built-in
+    name, ``package.module:Factory``, ``path/file.py:Factory`` or an entry point) and its build
+    arguments: what a worker receives and builds itself. Use :meth:`of` to make one."""
+
+    ref: str
+    args: tuple[tuple[str, Any], ...] = ()
+
+    @classmethod
+    def of(cls, ref: str, args: Mapping[str, Any] | None = None) -> AdapterRef:
+        """``ref`` with ``args`` (sorted); a file path in ``ref`` is made absolute, so that a
+        worker in another working directory finds the same file."""
+        mod, sep, attr = ref.rpartition(":")
+        if sep and mod and (mod.endswith(".py") or "/" in mod or os.sep in mod):
+            ref = f"{Path(mod).resolve()}:{attr}"
+        return cls(ref, tuple(sorted(dict(args or {}).items())))
+
+    def build(self) -> Adapter:
+        return load_adapter(self.ref, dict(self.args))
+
+    def cache_key(self) -> Any:
+        key = (self.ref, self.args)
+        try:
+            hash(key)
+        except TypeError:  # unhashable argument values (lists, ...): their repr
+            return (self.ref, repr(self.args))
+        return key
+
+
+#: Adapters built in this (worker) process, by :meth:`AdapterRef.cache_key`.
+_WORKER_ADAPTERS: dict[Any, Adapter] = {}
+_WORKER_LOCK = threading.Lock()
+
+
+def worker_adapter(ref: AdapterRef) -> Adapter:
+    """The adapter ``ref`` in this process: built on first use, then reused (model state is
+    loaded once per worker process, not once per chunk)."""
+    key = ref.cache_key()
+    with _WORKER_LOCK:
+        adapter = _WORKER_ADAPTERS.get(key)
+        if adapter is None:
+            adapter = _WORKER_ADAPTERS[key] = ref.build()
+    return adapter
 
 
 @dataclass(frozen=True)
@@ -320,21 +385,60 @@ def save_gallery_item(folder: Path, index: int, comp: Completion, sample: Sample
 
 
 def run_bench(
-    adapters: Sequence[Adapter],
+    adapters: Sequence[Adapter | AdapterRef],
     split_dir: str | os.PathLike[str],
     out_dir: str | os.PathLike[str],
     config: BenchConfig | None = None,
     log: Callable[[str], None] | None = None,
+    executor: ExecutorSpec | None = None,
+    *,
+    lock: bool = True,
 ) -> BenchResult:
     """Run every adapter over every split of ``config.splits`` under ``split_dir`` (see the
     module docstring); rows and timings in ``out_dir/runs``. Returns a :class:`BenchResult`
-    (:func:`scdata.report.html.write_report` turns it into the report)."""
-    from tqdm.auto import tqdm
+    (:func:`scdata.report.html.write_report` turns it into the report).
 
+    ``adapters``: adapter objects or :class:`AdapterRef` (built here when running locally).
+    ``executor``: ``None`` / one local process: the chunks run here, as always; Dask or
+    ``jobs > 1``: every chunk is a task on a worker that builds the adapter from its
+    :class:`AdapterRef` (adapter objects raise ``ValueError`` there). ``lock``: hold the output
+    folder's lock for the run (``False``: the caller holds it, e.g. over the report too).
+    """
     cfg = config or BenchConfig()
-    names = unique_names(adapters)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    from scdata.locking import output_lock
+
+    held = output_lock(out, "bench", log) if lock else contextlib.nullcontext()
+    with held:
+        return _bench_locked(adapters, split_dir, out, cfg, log, executor)
+
+
+def _remote(spec: ExecutorSpec | None) -> bool:
+    return spec is not None and (spec.uses_dask or spec.jobs > 1)
+
+
+def _bench_locked(
+    adapters: Sequence[Adapter | AdapterRef],
+    split_dir: str | os.PathLike[str],
+    out: Path,
+    cfg: BenchConfig,
+    log: Callable[[str], None] | None,
+    executor: ExecutorSpec | None,
+) -> BenchResult:
+    from tqdm.auto import tqdm
+
+    _remove_temporaries(out, out / "figures", out / "runs")
+    remote = _remote(executor)
+    if remote:
+        objs = [a for a in adapters if not isinstance(a, AdapterRef)]
+        if objs:
+            bad = ", ".join(repr(str(getattr(a, "name", type(a).__name__))) for a in objs)
+            raise ValueError(
+                f"adapter {bad}: an adapter object cannot be sent to "
+                f"{executor.describe() if executor else 'the workers'} (it holds model state); "
+                "pass scdata.bench.AdapterRef.of(ref, args) so that each worker builds its own"
+            )
     paths = {s: split_file(split_dir, s) for s in cfg.splits}
     sel: dict[str, list[int]] = {}
     for s, p in paths.items():
@@ -353,24 +457,36 @@ def run_bench(
     total = sum(len(v) for v in sel.values()) * len(adapters)
     bar = tqdm(total=total, unit="sample", desc="bench", disable=not cfg.progress)
     runs: list[RunResult] = []
+
+    def report(r: RunResult) -> None:
+        if log is not None:
+            log(
+                f"{r.adapter} / {r.split}: {len(r.rows)} samples, {r.n_failed} not ok, "
+                f"model {r.timings.per_second('model_s'):.1f} samples/s, "
+                f"scoring {r.timings.per_second('score_s'):.1f} samples/s"
+                + (f" ({r.chunks_resumed} chunks resumed)" if r.chunks_resumed else "")
+            )
+
     try:
-        with ThreadPoolExecutor(max_workers=cfg.score_workers) as pool:
-            for adapter, name in zip(adapters, names):
-                for s, path in paths.items():
-                    bar.set_postfix_str(f"{name} / {s}")
-                    runs.append(
-                        _run_one(
-                            adapter, name, s, path, sel[s], cfg, out, pool, gallery, bar.update
+        if remote:
+            assert executor is not None
+            refs = cast(list[AdapterRef], list(adapters))
+            names, runs = _bench_tasks(refs, paths, sel, cfg, out, gallery, executor, bar.update)
+            for r in runs:
+                report(r)
+        else:
+            built = [a.build() if isinstance(a, AdapterRef) else a for a in adapters]
+            names = unique_names(built)
+            with ThreadPoolExecutor(max_workers=cfg.score_workers) as pool:
+                for adapter, name in zip(built, names):
+                    for s, path in paths.items():
+                        bar.set_postfix_str(f"{name} / {s}")
+                        runs.append(
+                            _run_one(
+                                adapter, name, s, path, sel[s], cfg, out, pool, gallery, bar.update
+                            )
                         )
-                    )
-                    if log is not None:
-                        r = runs[-1]
-                        log(
-                            f"{name} / {s}: {len(r.rows)} samples, {r.n_failed} not ok, "
-                            f"model {r.timings.per_second('model_s'):.1f} samples/s, "
-                            f"scoring {r.timings.per_second('score_s'):.1f} samples/s"
-                            + (f" ({r.chunks_resumed} chunks resumed)" if r.chunks_resumed else "")
-                        )
+                        report(runs[-1])
     finally:
         bar.close()
     meta = {
@@ -386,6 +502,53 @@ def run_bench(
     return BenchResult(out, cfg, names, list(cfg.splits), runs, paths, gallery)
 
 
+def _run_dir(
+    name: str, split: str, path: Path, idx: list[int], cfg: BenchConfig, out: Path
+) -> Path:
+    """``out/runs/<name>/<split>``, emptied unless its fingerprint matches (resume)."""
+    d = out / "runs" / name / split
+    fp = _fingerprint(name, path, idx, cfg)
+    meta = d / "meta.json"
+    if d.exists():
+        old = json.loads(meta.read_text()).get("fingerprint") if meta.is_file() else None
+        if not cfg.resume or old != fp:
+            import shutil
+
+            shutil.rmtree(d)
+    d.mkdir(parents=True, exist_ok=True)
+    _remove_temporaries(d, d / "gallery")
+    atomic_write_text(meta, json.dumps({"fingerprint": fp, "adapter": name, "split": split}))
+    return d
+
+
+def _remove_temporaries(*folders: Path) -> None:
+    """Temporaries (``.<name>.tmp-<pid>``) a killed run left in ``folders``: safe to remove under
+    the output lock (no other run writes here)."""
+    for f in folders:
+        for tmp in f.glob(".*.tmp-*"):
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+
+
+def _chunk_files(d: Path, c0: int) -> tuple[Path, Path]:
+    return d / f"chunk_{c0:08d}.csv", d / f"chunk_{c0:08d}.json"
+
+
+def _chunk_done(d: Path, c0: int) -> bool:
+    return all(p.is_file() for p in _chunk_files(d, c0))
+
+
+def _write_chunk(d: Path, c0: int, rows: list[dict[str, Any]], t: Timings, cols: list[str]) -> None:
+    csv_p, js_p = _chunk_files(d, c0)
+    atomic_write_text(js_p, json.dumps(asdict(t)))
+    write_rows_csv(rows, csv_p, cols)  # written last: the chunk's "done" marker
+
+
+def _read_chunk(d: Path, c0: int) -> tuple[list[dict[str, Any]], Timings]:
+    csv_p, js_p = _chunk_files(d, c0)
+    return read_rows_csv(csv_p), Timings(**json.loads(js_p.read_text()))
+
+
 def _run_one(
     adapter: Adapter,
     name: str,
@@ -398,17 +561,7 @@ def _run_one(
     gallery: dict[str, list[int]],
     update: Callable[[int], Any],
 ) -> RunResult:
-    d = out / "runs" / name / split
-    fp = _fingerprint(name, path, idx, cfg)
-    meta = d / "meta.json"
-    if d.exists():
-        old = json.loads(meta.read_text()).get("fingerprint") if meta.is_file() else None
-        if not cfg.resume or old != fp:
-            import shutil
-
-            shutil.rmtree(d)
-    d.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(meta, json.dumps({"fingerprint": fp, "adapter": name, "split": split}))
+    d = _run_dir(name, split, path, idx, cfg, out)
     gdir = d / "gallery"
     gidx = frozenset(gallery.get(split, []))
     cols = bench_columns(cfg.score)
@@ -419,16 +572,115 @@ def _run_one(
     with open_split(path) as sp:
         for c0 in starts:
             part = idx[c0 : c0 + cfg.chunk_size]
-            csv_p, js_p = d / f"chunk_{c0:08d}.csv", d / f"chunk_{c0:08d}.json"
-            if csv_p.is_file() and js_p.is_file():
-                rows.extend(read_rows_csv(csv_p))
-                total.add(Timings(**json.loads(js_p.read_text())))
+            if _chunk_done(d, c0):
+                r, t = _read_chunk(d, c0)
+                rows.extend(r)
+                total.add(t)
                 resumed += 1
                 update(len(part))
                 continue
             r, t = run_chunk(adapter, name, sp, part, cfg, pool, gdir, gidx, on_batch=update)
-            atomic_write_text(js_p, json.dumps(asdict(t)))
-            write_rows_csv(r, csv_p, cols)  # written last: the chunk's "done" marker
+            _write_chunk(d, c0, r, t, cols)
             rows.extend(r)
             total.add(t)
     return RunResult(name, split, rows, total, len(starts), resumed)
+
+
+# -- chunks as tasks on workers (Dask, or local processes) --------------------------------------
+@dataclass(frozen=True)
+class _ChunkTask:
+    adapter: AdapterRef
+    name: str
+    split: str
+    path: str  # the split file, absolute
+    idx: tuple[int, ...]
+    start: int
+    cfg: BenchConfig
+    run_dir: str  # absolute
+    gallery_idx: frozenset[int]
+
+
+def _adapter_name(item: tuple[int, AdapterRef]) -> tuple[int, str]:
+    """Runs on a worker: build (and keep) the adapter, return its name."""
+    i, ref = item
+    a = worker_adapter(ref)
+    return i, str(a.name).strip() or type(a).__name__
+
+
+def _run_chunk_task(task: _ChunkTask) -> tuple[str, str, int, int]:
+    """Runs on a worker: complete and score one chunk with this process's adapter, write its
+    files atomically; returns (adapter, split, start, samples)."""
+    adapter = worker_adapter(task.adapter)
+    d = Path(task.run_dir)
+    with (
+        open_split(task.path) as sp,
+        ThreadPoolExecutor(max_workers=task.cfg.score_workers) as pool,
+    ):
+        rows, t = run_chunk(
+            adapter, task.name, sp, list(task.idx), task.cfg, pool, d / "gallery", task.gallery_idx
+        )
+    _write_chunk(d, task.start, rows, t, bench_columns(task.cfg.score))
+    return task.name, task.split, task.start, len(rows)
+
+
+@dataclass(frozen=True)
+class _Named:
+    name: str
+
+
+@contextlib.contextmanager
+def _shared_executor(spec: ExecutorSpec) -> Iterator[ExecutorSpec]:
+    """One cluster for the whole bench: a LocalCluster is started once and its address handed
+    to every :func:`parallel_map` call, so workers (and their built adapters) persist."""
+    if not spec.local_cluster:
+        yield spec
+        return
+    with dask_client(spec) as client:
+        yield ExecutorSpec(scheduler=str(client.scheduler.address))
+
+
+def _bench_tasks(
+    refs: list[AdapterRef],
+    paths: dict[str, Path],
+    sel: dict[str, list[int]],
+    cfg: BenchConfig,
+    out: Path,
+    gallery: dict[str, list[int]],
+    executor: ExecutorSpec,
+    update: Callable[[int], Any],
+) -> tuple[list[str], list[RunResult]]:
+    with _shared_executor(executor) as spec:
+        raw = dict(parallel_map(_adapter_name, list(enumerate(refs)), spec))
+        names = unique_names(cast(list[Adapter], [_Named(raw[i]) for i in range(len(refs))]))
+        plan: list[tuple[str, str, Path, list[int]]] = []  # name, split, run dir, chunk starts
+        tasks: list[_ChunkTask] = []
+        resumed: dict[tuple[str, str], int] = {}
+        for ref, name in zip(refs, names):
+            for s, path in paths.items():
+                idx = sel[s]
+                d = _run_dir(name, s, path, idx, cfg, out)
+                starts = list(range(0, len(idx), cfg.chunk_size))
+                plan.append((name, s, d, starts))
+                resumed[name, s] = 0
+                for c0 in starts:
+                    part = idx[c0 : c0 + cfg.chunk_size]
+                    if _chunk_done(d, c0):
+                        resumed[name, s] += 1
+                        update(len(part))
+                        continue
+                    tasks.append(
+                        _ChunkTask(ref, name, s, str(path.resolve()), tuple(part), c0, cfg,
+                                   str(d.resolve()), frozenset(gallery.get(s, [])))
+                    )  # fmt: skip
+        for _, _, _, k in parallel_map(_run_chunk_task, tasks, spec):
+            update(k)
+    runs: list[RunResult] = []
+    for name, s, d, starts in plan:
+        rows: list[dict[str, Any]] = []
+        total = Timings()
+        for c0 in starts:
+            r, t = _read_chunk(d, c0)
+            rows.extend(r)
+            total.add(t)
+        runs.append(RunResult(name, s, rows, total, len(starts), resumed[name, s]))
+    return names, runs

@@ -2,7 +2,7 @@
 # One-command set-up for a fresh machine, then the main job or the test suite.
 #
 #   bash scripts/bootstrap.sh demo   # set up, then render + split + score + benchmark the built-in objects
-#   bash scripts/bootstrap.sh test   # set up with the test tools, then lint, type-check and run the tests
+#   bash scripts/bootstrap.sh test   # set up with the test tools (and torch), then lint, type-check and run the tests
 #
 # Set-up: a virtual environment in .venv (override with SCDATA_VENV), scdata installed into it
 # (editable), and, when run as root on Debian/Ubuntu, the system libraries it can use:
@@ -47,6 +47,12 @@ case "$mode" in
     ;;
   test)
     setup "[test,distributed]"
+    # The reference model's tests need torch (the optional extra scdata[model]). torch 2.13.0 is
+    # the CPU build on this project's machines; SCDATA_NO_TORCH=1 skips it (those tests skip).
+    if [ -z "${SCDATA_NO_TORCH:-}" ] && ! "$VENV/bin/python" -c "import torch" 2>/dev/null; then
+      "$VENV/bin/python" -m pip install -q "torch==2.13.0" \
+        || echo "bootstrap: could not install torch; the model tests will be skipped"
+    fi
     echo "== pip check" && "$VENV/bin/python" -m pip check
     echo "== ruff" && "$VENV/bin/ruff" check . && "$VENV/bin/ruff" format --check .
     echo "== mypy" && "$VENV/bin/mypy"

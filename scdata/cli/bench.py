@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import Any
 
-from scdata.cli.common import die
+from scdata.cli.common import add_executor_args, die, executor_from_args
 
 
 class _AdapterArg(argparse.Action):
@@ -50,11 +51,14 @@ def add_parser(sub: Any) -> None:
                    help="at most N samples per split: a seeded random subset")  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="subset / input-draw seed (default 0)")
     p.add_argument("--batch-size", type=int, default=16)
+    p.add_argument("--chunk-size", type=int, default=128,
+                   help="samples per chunk: the unit of resume and of a worker's task (default 128)")  # fmt: skip
     p.add_argument("--conventions", default="varley,hyperpcr", help="grid conventions scored")
     p.add_argument("--gallery", type=int, default=4, help="samples in the gallery (default 4)")
     p.add_argument("--no-resume", action="store_true", help="redo finished chunks")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--list-adapters", action="store_true", help="list known adapters and exit")
+    add_executor_args(p)
     p.set_defaults(func=run)
 
 
@@ -72,13 +76,28 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if not args.adapters:
         return die("give at least one --adapter (e.g. --adapter partial --adapter oracle)")
+    from scdata.bench import AdapterRef, BenchConfig, run_bench
+    from scdata.parallel import ExecutorSpec
+
     try:
-        adapters = [load_adapter(ref, parse_adapter_args(kv)) for ref, kv in args.adapters]
-    except AdapterLoadError as e:
+        executor = executor_from_args(args)
+        assert isinstance(executor, ExecutorSpec)
+        specs = [(ref, parse_adapter_args(kv)) for ref, kv in args.adapters]
+        # local: build the models here, as always; on workers: each worker builds its own from
+        # the reference (a bad reference fails the first task, with the same message)
+        adapters: list[Any] = (
+            [AdapterRef.of(ref, kw) for ref, kw in specs]
+            if executor.uses_dask or executor.jobs > 1
+            else [load_adapter(ref, kw) for ref, kw in specs]
+        )
+    except (AdapterLoadError, ValueError) as e:
         return die(str(e))
-    from scdata.bench import BenchConfig, run_bench
+    from scdata.locking import output_lock
     from scdata.metrics.scoring import ScoreConfig
     from scdata.report.html import write_report
+
+    def say(m: str) -> None:
+        print(m, file=sys.stderr)
 
     try:
         cfg = BenchConfig(
@@ -86,15 +105,21 @@ def run(args: argparse.Namespace) -> int:
             limit=args.limit,
             seed=args.seed,
             batch_size=args.batch_size,
+            chunk_size=args.chunk_size,
             score=ScoreConfig(conventions=tuple(c.strip() for c in args.conventions.split(","))),
             gallery=args.gallery,
             resume=not args.no_resume,
             progress=not args.no_progress,
         )
-        result = run_bench(adapters, args.split_dir, args.out, cfg,
-                           log=lambda m: print(m, file=sys.stderr))  # fmt: skip
-        files = write_report(result, log=lambda m: print(m, file=sys.stderr))
-    except (OSError, ValueError) as e:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        with output_lock(out, "bench", say):  # over the runs and the report
+            result = run_bench(adapters, args.split_dir, out, cfg, log=say, executor=executor,
+                               lock=False)  # fmt: skip
+            files = write_report(result, log=say)
+    except OSError as e:  # LockError (another run on --out), unwritable folder, full disk
+        return die(e.strerror if e.filename is None and e.strerror else str(e))
+    except ValueError as e:
         return die(str(e))
     print(_table(files))
     print(f"report: {files['report_html']}")

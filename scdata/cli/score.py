@@ -93,15 +93,7 @@ def _split_files(path: Path) -> list[Path]:
 def run(args: argparse.Namespace) -> int:
     from scdata.completion import CompletionError
     from scdata.metrics.completions import open_completions
-    from scdata.metrics.scoring import (
-        ScoreConfig,
-        atomic_write_text,
-        run_record,
-        score_split,
-        summarize_rows,
-        write_rows_csv,
-        write_summary,
-    )
+    from scdata.metrics.scoring import ScoreConfig, score_split
     from scdata.splits.reader import SplitFileError
 
     try:
@@ -133,59 +125,23 @@ def run(args: argparse.Namespace) -> int:
         "chunk_size": args.chunk_size,
         "plots": not args.no_plots,
         "n_boot": args.n_boot,
+        "log": _say,
     }
     try:
         if len(splits) == 1 and Path(args.split).is_file():
-            runs = [score_split(splits[0], source, out, **common)]
+            # score_split locks ``out`` itself
+            summary = score_split(splits[0], source, out, **common).summary
         else:
-            runs = [
-                score_split(f, source, out / f.stem, warn_unknown=False, **common) for f in splits
-            ]
+            from scdata.locking import output_lock
+
+            out.mkdir(parents=True, exist_ok=True)
+            # the folder's own files: locked here; each split's subfolder by score_split
+            with output_lock(out, "score", _say):
+                summary = _score_folder(args, splits, source, out, cfg, common)
     except (ValueError, CompletionError, SplitFileError) as e:
         return die(str(e))
-    if len(runs) > 1 or not Path(args.split).is_file():
-        rows = [r for run_ in runs for r in run_.rows]
-        in_any = set().union(*({str(r["sample_id"]) for r in run_.rows} for run_ in runs))
-        unknown = sorted(set(source.ids()) - in_any)
-        missing = [m for run_ in runs for m in run_.missing]
-        bw = [w for run_ in runs for w in run_.bounds_warnings]
-        if unknown:
-            warnings.warn(
-                f"{len(unknown)} completion id(s) are in no split (listed in "
-                f"{out / 'unknown.txt'}): {', '.join(unknown[:5])}",
-                stacklevel=1,
-            )
-        write_rows_csv(rows, out / "scores.csv")
-        atomic_write_text(out / "missing.txt", "".join(f"{m}\n" for m in missing))
-        atomic_write_text(out / "unknown.txt", "".join(f"{u}\n" for u in unknown))
-        summary = summarize_rows(rows, n_boot=args.n_boot, seed=args.seed)
-        for run_ in runs:  # pooled confidence / calibration records of each split
-            rec = run_.summary["splits"].get(run_.split, {})
-            for k in ("confidence", "calibration"):
-                if k in rec:
-                    summary["splits"][run_.split][k] = rec[k]
-        summary["run"] = run_record(
-            cfg,
-            source.describe(),
-            args.label,
-            {run_.split: str(run_.split_path) for run_ in runs},
-            missing,
-            unknown,
-            bw,
-        )
-        write_summary(summary, out)
-        if not args.no_plots:
-            from scdata.report.plots import save_score_plots
-
-            save_score_plots(
-                rows,
-                summary,
-                out / "plots",
-                curves={r.split: r.confidence_curve for r in runs},
-                calibrations={r.split: r.calibrations for r in runs},
-            )
-    else:
-        summary = runs[0].summary
+    except OSError as e:  # LockError (another run on --out), unwritable folder, full disk
+        return die(e.strerror if e.filename is None and e.strerror else str(e))
     for s, ent in summary["splits"].items():
         head = [m for m in ent["metrics"] if m.startswith(("jaccard_surface_", "chamfer_l1"))]
         vals = ", ".join(f"{m} {ent['metrics'][m]['mean']:.4g}" for m in head)
@@ -195,3 +151,69 @@ def run(args: argparse.Namespace) -> int:
         )
     print(f"wrote {out / 'scores.csv'}, {out / 'summary.md'}", file=sys.stderr)
     return 0
+
+
+def _say(message: str) -> None:
+    print(message, file=sys.stderr)
+
+
+def _score_folder(
+    args: argparse.Namespace,
+    splits: list[Path],
+    source: Any,
+    out: Path,
+    cfg: Any,
+    common: dict[str, Any],
+) -> dict[str, Any]:
+    """Score every split file into ``out/<split>/``, then the pooled files into ``out``."""
+    from scdata.metrics.scoring import (
+        atomic_write_text,
+        run_record,
+        score_split,
+        summarize_rows,
+        write_rows_csv,
+        write_summary,
+    )
+
+    runs = [score_split(f, source, out / f.stem, warn_unknown=False, **common) for f in splits]
+    rows = [r for run_ in runs for r in run_.rows]
+    in_any = set().union(*({str(r["sample_id"]) for r in run_.rows} for run_ in runs))
+    unknown = sorted(set(source.ids()) - in_any)
+    missing = [m for run_ in runs for m in run_.missing]
+    bw = [w for run_ in runs for w in run_.bounds_warnings]
+    if unknown:
+        warnings.warn(
+            f"{len(unknown)} completion id(s) are in no split (listed in "
+            f"{out / 'unknown.txt'}): {', '.join(unknown[:5])}",
+            stacklevel=1,
+        )
+    write_rows_csv(rows, out / "scores.csv")
+    atomic_write_text(out / "missing.txt", "".join(f"{m}\n" for m in missing))
+    atomic_write_text(out / "unknown.txt", "".join(f"{u}\n" for u in unknown))
+    summary = summarize_rows(rows, n_boot=args.n_boot, seed=args.seed)
+    for run_ in runs:  # pooled confidence / calibration records of each split
+        rec = run_.summary["splits"].get(run_.split, {})
+        for k in ("confidence", "calibration"):
+            if k in rec:
+                summary["splits"][run_.split][k] = rec[k]
+    summary["run"] = run_record(
+        cfg,
+        source.describe(),
+        args.label,
+        {run_.split: str(run_.split_path) for run_ in runs},
+        missing,
+        unknown,
+        bw,
+    )
+    write_summary(summary, out)
+    if not args.no_plots:
+        from scdata.report.plots import save_score_plots
+
+        save_score_plots(
+            rows,
+            summary,
+            out / "plots",
+            curves={r.split: r.confidence_curve for r in runs},
+            calibrations={r.split: r.calibrations for r in runs},
+        )
+    return summary

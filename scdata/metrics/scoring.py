@@ -27,6 +27,7 @@ to ``fps_points`` first.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import hashlib
 import io
@@ -35,7 +36,7 @@ import math
 import os
 import shutil
 import warnings
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -783,6 +784,7 @@ def score_split(
     warn_unknown: bool = True,
     plots: bool = True,
     n_boot: int = 1000,
+    log: Callable[[str], None] | None = None,
 ) -> ScoreRun:
     """Score every sample of one split; write ``scores.csv``, ``summary.json`` / ``.md``,
     ``missing.txt``, ``unknown.txt``, ``warnings.txt`` and plots into ``out_dir``.
@@ -792,6 +794,13 @@ def score_split(
     ``out_dir/.partial/<split>/``; with ``resume`` a rerun skips the chunks already there
     (if the split, completions and config are unchanged), so the final CSV is identical to
     an uninterrupted run. ``label`` names the completions in the record (e.g. the model).
+
+    On Dask (``executor`` with a scheduler or a LocalCluster) every worker must see the split,
+    the completions and ``out_dir`` at the same paths (tasks carry absolute paths; a relative
+    completions path is resolved by the worker). ``out_dir`` is locked for the run
+    (:func:`scdata.locking.output_lock`): a second run on it raises
+    :class:`~scdata.locking.LockError` (an ``OSError``) naming the holder; ``log`` is told when
+    the stale lock of a killed run is taken over.
     """
     cfg = config or ScoreConfig()
     if chunk_size < 1:
@@ -807,7 +816,42 @@ def score_split(
             raise ValueError(f"{split_path}: no grid convention {c!r} (has {split_convs})")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    from scdata.locking import output_lock
 
+    with output_lock(out, "score", log):
+        return _score_locked(
+            split_path, split_name, n, ids, completions, out, cfg, executor, progress, resume,
+            label, chunk_size, warn_unknown, plots, n_boot,
+        )  # fmt: skip
+
+
+def _remove_stale_temporaries(folder: Path) -> None:
+    """Temporaries (``.<name>.tmp-<pid>``) left in ``folder`` by a killed run; safe to remove
+    under the output lock (no other run writes here)."""
+    for p in folder.glob(".*.tmp-*"):
+        with contextlib.suppress(OSError):
+            p.unlink()
+
+
+def _score_locked(
+    split_path: Path,
+    split_name: str,
+    n: int,
+    ids: list[str],
+    completions: Mapping[str, Completion] | CompletionSource,
+    out: Path,
+    cfg: ScoreConfig,
+    executor: ExecutorSpec | None,
+    progress: bool,
+    resume: bool,
+    label: str | None,
+    chunk_size: int,
+    warn_unknown: bool,
+    plots: bool,
+    n_boot: int,
+) -> ScoreRun:
+    for d in (out, out / "plots"):
+        _remove_stale_temporaries(d)
     comp_ids = set(completions.ids() if isinstance(completions, CompletionSource) else completions)
     known = set(ids)
     unknown = sorted(comp_ids - known)
@@ -817,7 +861,7 @@ def score_split(
             f"{len(unknown)} completion id(s) are not samples of split {split_name} "
             f"(listed in {out / 'unknown.txt'}): {', '.join(unknown[:5])}"
             + (" ..." if len(unknown) > 5 else ""),
-            stacklevel=2,
+            stacklevel=3,
         )
 
     info = _completions_info(completions)
@@ -842,7 +886,11 @@ def score_split(
             comp: Any = completions
         else:
             comp = {k: completions[k] for k in ids[s : s + cnt] if k in completions}
-        tasks.append(_ChunkTask(str(split_path), split_name, s, cnt, comp, cfg, str(partial)))
+        # absolute paths: a Dask worker may run in another working directory
+        tasks.append(
+            _ChunkTask(str(split_path.resolve()), split_name, s, cnt, comp, cfg,
+                       str(partial.resolve()))
+        )  # fmt: skip
 
     bar = None
     if progress:
@@ -879,7 +927,7 @@ def score_split(
             + ", ".join(f"{s} ({m})" for s, m in bw[:5])
             + (" ..." if len(bw) > 5 else "")
             + f"; all in {files['warnings']}",
-            stacklevel=2,
+            stacklevel=3,
         )
     summary = summarize_rows(rows, n_boot=n_boot, seed=cfg.seed)
     entry = summary["splits"].setdefault(split_name, {})
