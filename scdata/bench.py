@@ -676,6 +676,8 @@ def _bench_tasks(
             update(k)
     runs: list[RunResult] = []
     for name, s, d, starts in plan:
+        # every task has finished: temporaries left here are a killed worker's
+        _remove_temporaries(d, d / "gallery")
         rows: list[dict[str, Any]] = []
         total = Timings()
         for c0 in starts:

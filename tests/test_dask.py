@@ -1,9 +1,13 @@
-"""Render on Dask distributed: a 2-worker LocalCluster (loopback, started here) gives the same
-shards as a local run, and a worker killed mid-write gets its object re-run with no corrupt
-shard left. Runs in CI (marked ``slow``; needs the ``distributed`` extra)."""
+"""Render, score and bench on Dask distributed: a 2-worker LocalCluster (loopback, started here)
+gives the same shards / score rows / bench rows as a local run, the tasks really run on the
+workers (task stream; bench adapters built on the workers, once per worker), and a worker killed
+mid-write gets its work re-run with nothing corrupt left. Runs in CI (marked ``slow``; needs the
+``distributed`` extra)."""
 
 from __future__ import annotations
 
+import os
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -106,3 +110,165 @@ def test_worker_killed_mid_write_is_rerun(tmp_path: Path, reference: tuple[Path,
         assert is_complete_shard(p)
     assert no_temporaries(out)  # the dead worker's half-written temporary was removed
     assert_same_shard_dirs(ref, out)
+
+
+# ---------------------------------------------------------------------------------------------
+# score and bench
+
+
+@pytest.fixture(scope="module")
+def sb(tmp_path_factory: pytest.TempPathFactory) -> tuple[tuple[Path, Path], Path, Path]:
+    """(split folder + completions, local score output, local bench output)."""
+    from tests.test_faults_score_bench import make_data, run_bench_ref, run_score_ref
+
+    base = tmp_path_factory.mktemp("dask_sb")
+    data = make_data(base)
+    return data, run_score_ref(data, base / "score_ref"), run_bench_ref(data, base / "bench_ref")
+
+
+@pytest.fixture(scope="module")
+def cluster() -> Iterator[Any]:
+    from distributed import LocalCluster
+
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as c:
+        yield c
+
+
+def test_score_on_local_cluster_matches_local_run(
+    tmp_path: Path, sb: tuple[tuple[Path, Path], Path, Path]
+) -> None:
+    from tests.test_faults_score_bench import assert_same_score_dirs, score_argv
+
+    data, ref, _ = sb
+    out = tmp_path / "dask"
+    with pytest.warns(UserWarning, match="not samples of split"):
+        assert main([*score_argv(data, out), "--local-cluster", "2"]) == 0
+    assert_same_score_dirs(ref, out)  # scores.csv, summary.json, ... byte for byte
+
+
+def test_bench_on_local_cluster_matches_local_run(
+    tmp_path: Path, sb: tuple[tuple[Path, Path], Path, Path]
+) -> None:
+    from tests.test_faults_score_bench import assert_same_bench_reports, bench_argv
+
+    data, _, ref = sb
+    out = tmp_path / "dask"
+    assert main([*bench_argv(data, out), "--local-cluster", "2"]) == 0
+    assert_same_bench_reports(ref, out)  # rows but model_s, summary.json, failures.csv
+
+
+def test_score_runs_its_chunks_on_the_workers(
+    tmp_path: Path, sb: tuple[tuple[Path, Path], Path, Path], cluster: Any
+) -> None:
+    from distributed import Client, get_task_stream
+
+    from tests.test_faults_score_bench import SCORE_CHUNK, assert_same_score_dirs, score_argv
+
+    data, ref, _ = sb
+    out = tmp_path / "dask"
+    with Client(cluster) as client, get_task_stream(client) as ts:
+        with pytest.warns(UserWarning, match="not samples of split"):
+            rc = main([*score_argv(data, out), "--scheduler", cluster.scheduler_address])
+        assert rc == 0
+    keys = [str(t["key"]) for t in ts.data]
+    assert sum(k.startswith("_run_chunk-") for k in keys) == -(-16 // SCORE_CHUNK)  # 6 chunks
+    assert_same_score_dirs(ref, out)
+
+
+def _worker_adapters() -> list[str]:
+    import scdata.bench as B
+
+    return sorted(key[0] for key in B._WORKER_ADAPTERS)
+
+
+def test_bench_builds_adapters_on_the_workers(
+    tmp_path: Path, sb: tuple[tuple[Path, Path], Path, Path], cluster: Any
+) -> None:
+    from distributed import Client, get_task_stream
+
+    import scdata.bench as B
+    from scdata.bench import AdapterRef, BenchConfig, run_bench
+    from scdata.report.html import write_report
+    from tests.test_faults_score_bench import BENCH_SPLITS, assert_same_bench_reports
+
+    data, _, ref = sb
+    out = tmp_path / "dask"
+    cfg = BenchConfig(splits=tuple(BENCH_SPLITS.split(",")), chunk_size=4, batch_size=2,
+                      gallery=2, progress=False)  # fmt: skip
+    refs = [AdapterRef.of("partial"), AdapterRef.of("oracle")]
+    spec = ExecutorSpec(scheduler=cluster.scheduler_address)
+    with Client(cluster) as client, get_task_stream(client) as ts:
+        res = run_bench(refs, data[0], out, cfg, executor=spec)
+        built = client.run(_worker_adapters)
+    keys = [str(t["key"]) for t in ts.data]
+    assert sum(k.startswith("_run_chunk_task-") for k in keys) == 10  # (16 + 4) / 4 x 2 models
+    assert not B._WORKER_ADAPTERS  # this process built no model: it only collected
+    for names in built.values():  # each worker built each model at most once, and kept it
+        assert len(names) == len(set(names)) and set(names) <= {"oracle", "partial"}
+    assert set().union(*built.values()) == {"oracle", "partial"}
+    assert [r.adapter for r in res.runs] == ["partial", "partial", "oracle", "oracle"]
+    write_report(res)
+    assert_same_bench_reports(ref, out)
+
+
+def test_bench_refuses_adapter_objects_on_dask(
+    tmp_path: Path, sb: tuple[tuple[Path, Path], Path, Path]
+) -> None:
+    from scdata.adapters.registry import load_adapter
+    from scdata.bench import BenchConfig, run_bench
+
+    data, _, _ = sb
+    with pytest.raises(ValueError, match=r"adapter 'partial': an adapter object .*AdapterRef"):
+        run_bench([load_adapter("partial")], data[0], tmp_path / "o", BenchConfig(progress=False),
+                  executor=ExecutorSpec(local_cluster=2))  # fmt: skip
+
+
+def _install_chunk_killer(marker: str) -> str:
+    """Runs in a worker: the first bench chunk anywhere kills this worker process after its
+    timings file is written and while its rows CSV is half written (once per cluster)."""
+    import os
+    import pathlib
+    import signal
+
+    real_write = pathlib.Path.write_text
+
+    def write(self: Any, data: str, *a: Any, **k: Any) -> Any:
+        if self.name.startswith(".chunk_") and ".csv.tmp-" in self.name:
+            try:
+                fd = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+            except FileExistsError:
+                return real_write(self, data, *a, **k)
+            os.close(fd)
+            real_write(self, data[: len(data) // 2], *a, **k)
+            os.kill(os.getpid(), signal.SIGKILL)
+        return real_write(self, data, *a, **k)
+
+    pathlib.Path.write_text = write  # type: ignore[method-assign]
+    return f"patched {os.getpid()}"
+
+
+def test_bench_worker_killed_mid_chunk_is_rerun(
+    tmp_path: Path, sb: tuple[tuple[Path, Path], Path, Path], cluster: Any
+) -> None:
+    from distributed import Client
+
+    from tests.test_faults_score_bench import (
+        assert_same_bench_reports,
+        bench_argv,
+        temporaries,
+    )
+
+    data, _, ref = sb
+    out = tmp_path / "dask"
+    marker = tmp_path / "killed-once"
+    with Client(cluster) as client:
+        pids_before = set(client.run(os.getpid).values())
+        assert len(client.run(_install_chunk_killer, str(marker))) == 2
+        rc = main([*bench_argv(data, out), "--scheduler", cluster.scheduler_address])
+        pids_after = set(client.run(os.getpid).values())
+    assert rc == 0
+    assert marker.exists() and pids_after != pids_before  # a worker died mid-write, replaced
+    assert_same_bench_reports(ref, out)  # its chunk was re-run; nothing half-written was read
+    assert not temporaries(out)  # the dead worker's half-written temporary was removed
