@@ -26,10 +26,29 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from scdata.grids import Normalization
+
 Frame = Literal["camera", "object", "normalized"]
 FRAMES = ("camera", "object", "normalized")
 NORMALIZATIONS = ("partial_bbox", "gt_bbox")
 CompletionKind = Literal["points", "grid", "mesh"]
+
+
+def normalization_of(
+    name: str,
+    partial_points: NDArray[np.floating[Any]],
+    gt_points: NDArray[np.floating[Any]] | None,
+) -> Normalization:
+    """The unit-box normalisation ``name`` of one sample (camera-frame inputs):
+    ``partial_bbox`` = the partial's bounding box (no ground truth needed), ``gt_bbox`` = the
+    ground truth's box (what Rosasco et al.'s evaluation used)."""
+    if name == "partial_bbox":
+        return Normalization.from_points(partial_points, "partial")
+    if name == "gt_bbox":
+        if gt_points is None:
+            raise ValueError("the gt_bbox normalization needs the ground-truth points")
+        return Normalization.from_points(gt_points, "ground_truth")
+    raise ValueError(f"unknown normalization {name!r}; use one of {NORMALIZATIONS}")
 
 
 class CompletionError(ValueError):

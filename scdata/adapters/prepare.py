@@ -41,7 +41,7 @@ from scdata.adapters.base import (
 )
 from scdata.adapters.sampling import SamplerConfig, sample_implicit
 from scdata.camera import transform_points
-from scdata.completion import FRAMES, NORMALIZATIONS, Completion, CompletionError
+from scdata.completion import FRAMES, NORMALIZATIONS, Completion, CompletionError, normalization_of
 from scdata.grids import Normalization
 from scdata.splits.reader import Sample, fixed_size, sample_rng
 
@@ -75,9 +75,8 @@ def input_normalization(sample: Sample, spec: InputSpec) -> Normalization | None
     """The normalisation of the ``normalized`` frame (None for the other frames)."""
     if spec.frame != "normalized":
         return None
-    if spec.normalization == "gt_bbox":
-        return Normalization.from_points(sample.gt_points_camera, "ground_truth")
-    return Normalization.from_points(sample.partial_points, "partial")
+    gt = sample.gt_points_camera if spec.normalization == "gt_bbox" else None
+    return normalization_of(spec.normalization, sample.partial_points, gt)
 
 
 def camera_to_frame(

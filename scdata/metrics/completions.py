@@ -46,7 +46,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from scdata.camera import transform_points
-from scdata.completion import FRAMES, NORMALIZATIONS, Completion, CompletionError, Frame
+from scdata.completion import (
+    FRAMES,
+    NORMALIZATIONS,
+    Completion,
+    CompletionError,
+    Frame,
+    normalization_of,
+)
 from scdata.grids import GRID_RESOLUTION, Normalization
 from scdata.metrics.voxels import binarize
 
@@ -602,13 +609,12 @@ def open_completions(
 def normalization_for(sample: Any, normalization: str) -> Normalization:
     """The unit-box normalisation of a sample: ``partial_bbox`` (the partial's bounding box, no
     ground truth needed) or ``gt_bbox`` (the ground truth's box, Rosasco et al.'s evaluation)."""
-    if normalization == "partial_bbox":
-        return Normalization.from_points(sample.partial_points, "partial")
-    if normalization == "gt_bbox":
-        return Normalization.from_points(sample.gt_points_camera, "ground_truth")
-    raise CompletionError(
-        f"{sample.sample_id}: unknown normalization {normalization!r}; use {NORMALIZATIONS}"
-    )
+    if normalization not in NORMALIZATIONS:
+        raise CompletionError(
+            f"{sample.sample_id}: unknown normalization {normalization!r}; use {NORMALIZATIONS}"
+        )
+    gt = sample.gt_points_camera if normalization == "gt_bbox" else None
+    return normalization_of(normalization, sample.partial_points, gt)
 
 
 def _to_camera(p: NDArray[Any], completion: Completion, sample: Any) -> NDArray[np.float64]:
