@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
 import sys
 from collections.abc import Sequence
 
@@ -38,10 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"scdata {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for verb in VERBS:
-        modname = f"scdata.cli.{verb}"
-        if importlib.util.find_spec(modname) is None:
-            continue  # verb not part of this build
-        importlib.import_module(modname).add_parser(sub)
+        importlib.import_module(f"scdata.cli.{verb}").add_parser(sub)
     return parser
 
 
