@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from scdata.parallel import ExecutorSpec
+
 
 def die(message: str, code: int = 2) -> int:
     """Print ``scdata: error: message`` to stderr and return the exit code to use."""
@@ -29,7 +31,5 @@ def add_executor_args(p: argparse.ArgumentParser) -> None:
     )
 
 
-def executor_from_args(args: argparse.Namespace) -> object:
-    from scdata.parallel import ExecutorSpec
-
+def executor_from_args(args: argparse.Namespace) -> ExecutorSpec:
     return ExecutorSpec(jobs=args.jobs, scheduler=args.scheduler, local_cluster=args.local_cluster)

@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
             args.out,
             cfg,
             force=args.force,
-            executor=executor_from_args(args),  # type: ignore[arg-type]
+            executor=executor_from_args(args),
             progress=not args.no_progress,
             log=lambda m: print(m, file=sys.stderr),
         )
