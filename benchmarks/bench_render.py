@@ -6,7 +6,9 @@ For each backend (each in its own process: one GL platform per process) and each
 face torus-knot-like mesh and, when ../shared/ycb exists, a 16k-face real scan), it reports:
 bare depth renders/s (one renderer, new pose per frame), the whole job's views/s (render,
 back-projection, ground truth, shard write), the job / bare ratio, the time split, peak
-memory of the worker process and MB per shard. All figures in one table from one run.
+memory of the worker process, MB per shard, and the depth agreement with the ray caster
+(median |dz| over pixels both hit, worst silhouette difference over 24 views). All figures in
+one table from one run.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import trimesh
 
 HERE = Path(__file__).resolve().parent
@@ -55,6 +58,19 @@ def worker(backend: str, mesh_path: str, views: str, out_dir: str) -> dict[str, 
         renderer.render_depth(T)
     bare = len(poses) / (time.perf_counter() - t0)
 
+    # agreement with the ray caster (exact z-depth at pixel centres) on 24 spread views
+    from scdata.render.backends import RaycastRenderer
+
+    rc = RaycastRenderer(cfg.intrinsics)
+    rc.set_mesh(lm.mesh)
+    dz, sil = [], []
+    for T in poses[:: max(1, len(poses) // 24)]:
+        a, b = renderer.render_depth(T), rc.render_depth(T)
+        both = (a > 0) & (b > 0)
+        dz.append(np.abs(a[both] - b[both]))
+        sil.append(float(((a > 0) != (b > 0)).mean()))
+    median_dz = float(np.median(np.concatenate(dz)))
+
     t0 = time.perf_counter()
     content, t = render_object(src, cfg, renderer, vs)
     t1 = time.perf_counter()
@@ -71,6 +87,8 @@ def worker(backend: str, mesh_path: str, views: str, out_dir: str) -> dict[str, 
         "split_s": {k: round(v, 2) for k, v in vars(t).items()},
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "shard_mb": os.path.getsize(path) / 1e6,
+        "median_dz_vs_raycast_m": median_dz,
+        "silhouette_diff_vs_raycast": max(sil),
     }
 
 
@@ -122,7 +140,8 @@ def main() -> None:
             f"| {r['backend']} | {r['mesh']} | {r['views']} | {r['bare_views_per_s']:.1f} | {r['job_views_per_s']:.1f} | "
             f"{float(r['job_views_per_s']) / float(r['bare_views_per_s']):.2f} | {r['job_s']:.1f} | {s['render_s']} | "
             f"{s['backproject_s']} | {s['ground_truth_object_s']} | {s['ground_truth_views_s']} | {s['write_s']} | "
-            f"{r['peak_rss_mb']:.0f} | {r['shard_mb']:.1f} |"
+            f"{r['peak_rss_mb']:.0f} | {r['shard_mb']:.1f} | {r['median_dz_vs_raycast_m']:.1e} | "
+            f"{r['silhouette_diff_vs_raycast']:.2%} |"
         )
 
 
