@@ -158,7 +158,7 @@ def test_gl_backends_agree_with_raycast(backend: str, tmp_path: Path) -> None:
     if proc.returncode != 0 and "cannot create a GL context" in proc.stderr:
         pytest.skip(f"{backend}: no usable GL context here: {proc.stderr.strip()[-300:]}")
     assert proc.returncode == 0, proc.stderr
-    gl = np.load(out)
+    gl = np.load(out, allow_pickle=False)
     rc = RaycastRenderer(K)
     rc.set_mesh(_scene_mesh())
     for i, T in enumerate(poses):

@@ -77,7 +77,9 @@ def test_import_npy_opencv_pose_and_shift(tmp_path: Path) -> None:
     # rewrite the camera poses in the optical frame
     for f in (tmp_path / "orig").rglob("*_camera_pose.npy"):
         np.save(
-            f, np.load(f) @ np.block([[OPENCV_TO_GAZEBO, np.zeros((3, 1))], [np.zeros((1, 3)), 1]])
+            f,
+            np.load(f, allow_pickle=False)
+            @ np.block([[OPENCV_TO_GAZEBO, np.zeros((3, 1))], [np.zeros((1, 3)), 1]]),
         )
     cfg = VarleyImportConfig(
         camera_pose_frame="opencv", n_surface_points=64, occupancy_resolution=16
