@@ -9,13 +9,13 @@ import sys
 import time
 from pathlib import Path
 
-import h5py
 import numpy as np
 import pytest
 import trimesh
 
 from scdata.render.pipeline import RenderConfig, render_objects, shard_status, sources_from_paths
 from scdata.shard import Shard, is_complete_shard
+from tests.h5util import assert_same_shard_dirs
 
 CFG = RenderConfig(renderer="raycast", views="every:60", occupancy_resolution=48)
 
@@ -33,36 +33,6 @@ def write_meshes(folder: Path, n_good: int = 3, corrupt: bool = False) -> Path:
     if corrupt:
         (folder / "broken.obj").write_bytes(b"\x00\x01garbage\xff" * 50)
     return folder
-
-
-def h5_contents(path: Path) -> dict[str, object]:
-    out: dict[str, object] = {}
-    with h5py.File(path, "r") as f:
-
-        def visit(name: str, obj: object) -> None:
-            if isinstance(obj, h5py.Dataset):
-                out[name] = obj[()]
-            out[name + "@attrs"] = {
-                k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in obj.attrs.items()
-            }  # type: ignore[attr-defined]
-
-        f.visititems(visit)
-        out["@root"] = {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in f.attrs.items()}
-    return out
-
-
-def assert_same_shards(a: Path, b: Path) -> None:
-    names_a = sorted(p.name for p in a.glob("*.h5"))
-    assert names_a == sorted(p.name for p in b.glob("*.h5")) and names_a
-    for n in names_a:
-        ca, cb = h5_contents(a / n), h5_contents(b / n)
-        assert ca.keys() == cb.keys(), n
-        for k in ca:
-            va, vb = ca[k], cb[k]
-            if isinstance(va, np.ndarray):
-                np.testing.assert_array_equal(va, vb, err_msg=f"{n}:{k}")
-            else:
-                assert va == vb, f"{n}:{k}"
 
 
 def test_render_writes_valid_shards(tmp_path: Path) -> None:
@@ -139,7 +109,7 @@ def test_same_result_whatever_jobs(tmp_path: Path) -> None:
     meshes = write_meshes(tmp_path / "m")
     render_objects(sources_from_paths([meshes]), tmp_path / "a", CFG, jobs=1, progress=False)
     render_objects(sources_from_paths([meshes]), tmp_path / "b", CFG, jobs=2, progress=False)
-    assert_same_shards(tmp_path / "a", tmp_path / "b")
+    assert_same_shard_dirs(tmp_path / "a", tmp_path / "b")
 
 
 @pytest.mark.slow
@@ -177,4 +147,4 @@ def test_killed_run_resumes_to_identical_shards(tmp_path: Path) -> None:
     assert done_before < 4, "the run finished before it could be killed; make it longer"
     assert subprocess.run(cmd, capture_output=True, timeout=300).returncode == 0
     assert not list(out.glob("*.tmp-*"))
-    assert_same_shards(tmp_path / "ref", out)
+    assert_same_shard_dirs(tmp_path / "ref", out)
