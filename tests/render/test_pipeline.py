@@ -2,19 +2,15 @@
 
 from __future__ import annotations
 
-import os
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 import trimesh
 
 from scdata.render.pipeline import RenderConfig, render_objects, shard_status, sources_from_paths
-from scdata.shard import Shard, is_complete_shard
+from scdata.shard import Shard
 from tests.h5util import assert_same_shard_dirs
 
 CFG = RenderConfig(renderer="raycast", views="every:60", occupancy_resolution=48)
@@ -112,39 +108,4 @@ def test_same_result_whatever_jobs(tmp_path: Path) -> None:
     assert_same_shard_dirs(tmp_path / "a", tmp_path / "b")
 
 
-@pytest.mark.slow
-def test_killed_run_resumes_to_identical_shards(tmp_path: Path) -> None:
-    meshes = write_meshes(tmp_path / "m", n_good=4)
-    render_objects(sources_from_paths([meshes]), tmp_path / "ref", CFG, progress=False)
-    out = tmp_path / "killed"
-    cmd = [
-        sys.executable,
-        "-m",
-        "scdata.cli.main",
-        "render",
-        str(meshes),
-        "--out",
-        str(out),
-        "--renderer",
-        "raycast",
-        "--views",
-        "every:60",
-        "--occupancy-resolution",
-        "48",
-        "--no-progress",
-    ]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 120
-    while time.time() < deadline and not list(out.glob("*.h5")):
-        time.sleep(0.02)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
-    # whatever is there with a final name is complete; temporaries never look complete
-    for p in out.glob("*"):
-        if p.suffix == ".h5":
-            assert is_complete_shard(p)
-    done_before = len(list(out.glob("*.h5")))
-    assert done_before < 4, "the run finished before it could be killed; make it longer"
-    assert subprocess.run(cmd, capture_output=True, timeout=300).returncode == 0
-    assert not list(out.glob("*.tmp-*"))
-    assert_same_shard_dirs(tmp_path / "ref", out)
+# SIGKILL-then-rerun at five points of a render run: tests/test_faults.py.
