@@ -33,6 +33,21 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--batch-size", type=int, default=32, help="samples per step (default 32)")
     p.add_argument("--lr", type=float, default=1e-4, help="Adam learning rate (default 1e-4)")
     p.add_argument(
+        "--lr-schedule",
+        default="constant",
+        choices=["constant", "cosine"],
+        help="constant (the seed's) or cosine decay to --min-lr-ratio * lr (default constant)",
+    )
+    p.add_argument(
+        "--warmup-steps", type=int, default=0, help="linear learning-rate warm-up steps (default 0)"
+    )
+    p.add_argument(
+        "--min-lr-ratio",
+        type=float,
+        default=0.0,
+        help="cosine schedule: final lr as a share of --lr (default 0)",
+    )
+    p.add_argument(
         "--queries", type=int, default=2048, help="query points per sample (default 2048)"
     )
     p.add_argument(
@@ -76,6 +91,9 @@ def run(args: argparse.Namespace) -> int:
             max_steps=args.steps,
             batch_size=args.batch_size,
             lr=args.lr,
+            lr_schedule=args.lr_schedule,
+            warmup_steps=args.warmup_steps,
+            min_lr_ratio=args.min_lr_ratio,
             input_noise_std=args.input_noise,
             query=QueryConfig(
                 n_query=args.queries, tolerance=args.tolerance, noise_std=args.noise_std

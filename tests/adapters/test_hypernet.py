@@ -29,6 +29,7 @@ from scdata.adapters.hypernet.model import (  # noqa: E402
 from scdata.adapters.hypernet.train import (  # noqa: E402
     QueryConfig,
     TrainConfig,
+    learning_rate,
     load_checkpoint,
     make_queries,
     normalized_input,
@@ -200,6 +201,62 @@ def test_train_is_deterministic_and_resumes(splits: Path, tmp_path: Path) -> Non
     assert hist[-1]["step"] == 4 and np.isfinite(hist[-1]["val_loss"])
 
 
+def test_learning_rate_schedules_hand_values() -> None:
+    const = TrainConfig(lr=0.01)
+    assert [learning_rate(const, k, 10) for k in (0, 5, 9)] == [0.01, 0.01, 0.01]
+    warm = TrainConfig(lr=0.01, warmup_steps=4)
+    assert [learning_rate(warm, k, 10) for k in range(5)] == pytest.approx(
+        [0.0025, 0.005, 0.0075, 0.01, 0.01]
+    )
+    cos = TrainConfig(lr=0.01, lr_schedule="cosine", warmup_steps=2, min_lr_ratio=0.1)
+    # after the warm-up t = (step - 2) / (10 - 1 - 2): 0 at step 2, 1/2 at 5.5, 1 at step 9
+    assert learning_rate(cos, 2, 10) == pytest.approx(0.01)
+    assert learning_rate(cos, 9, 10) == pytest.approx(0.001)
+    t = 3 / 7  # step 5
+    assert learning_rate(cos, 5, 10) == pytest.approx(
+        0.01 * (0.1 + 0.9 * 0.5 * (1 + np.cos(np.pi * t)))
+    )
+    assert learning_rate(cos, 50, 10) == pytest.approx(0.001)  # past the end: the floor
+    with pytest.raises(ValueError, match="lr_schedule"):
+        TrainConfig(lr_schedule="step")
+    with pytest.raises(ValueError, match="min_lr_ratio"):
+        TrainConfig(min_lr_ratio=1.5)
+
+
+def test_cosine_schedule_reaches_the_optimizer(splits: Path, tmp_path: Path) -> None:
+    """The optimiser ran at the scheduled rates (the checkpoint's Adam state holds the last
+    step's rate), and a run that crashed and resumed equals an uninterrupted one."""
+    cfg = TrainConfig(
+        epochs=3,
+        batch_size=8,
+        lr=1e-3,
+        lr_schedule="cosine",
+        warmup_steps=2,
+        query=QueryConfig(n_query=64),
+        val_max_samples=2,
+    )
+    a = train(splits, tmp_path / "a", cfg, progress=False)
+    ck = load_checkpoint(a.last_checkpoint)
+    assert a.steps == 15  # 40 training samples, batch 8, 3 epochs
+    assert ck["optimizer"]["param_groups"][0]["lr"] == pytest.approx(learning_rate(cfg, 14, 15))
+    assert ck["optimizer"]["param_groups"][0]["lr"] == pytest.approx(0.0, abs=1e-12)
+
+    calls: list[str] = []
+
+    def crash_after_first_epoch(msg: str) -> None:
+        calls.append(msg)
+        if len(calls) == 2:  # epoch 1's record: last.pt still holds the end of epoch 0
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train(splits, tmp_path / "b", cfg, progress=False, log=crash_after_first_epoch)
+    b = train(splits, tmp_path / "b", cfg, resume=True, progress=False)
+    assert b.steps == 15
+    wa, wb = ck["model"], load_checkpoint(b.last_checkpoint)["model"]
+    for k in wa:
+        torch.testing.assert_close(wa[k], wb[k], rtol=0, atol=0, msg=k)
+
+
 def test_validation_must_be_the_val_split(splits: Path, tmp_path: Path) -> None:
     cfg = TrainConfig(epochs=1, max_steps=1, batch_size=2, query=QueryConfig(n_query=64))
     with pytest.raises(ValueError, match="validation split only"):
@@ -227,53 +284,68 @@ def test_adapter_returns_implicit_occupancy(splits: Path) -> None:
     assert 0 < j.partial < 1
 
 
-def test_tiny_model_learns_on_two_objects(splits: Path, tmp_path: Path) -> None:
-    """Brief, deterministic training of the tiny config on soup_can + cracker_box.
+@pytest.fixture(scope="module")
+def two_view_splits(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One training view per training object (soup_can/0_0_0, cracker_box/0_0_0): the first 2
+    protocol views of 4 objects, half of each training object's views to train_views."""
+    from scdata.render.pipeline import RenderConfig, builtin_sources, render_objects
+    from scdata.splits import make_splits
+    from scdata.splits.assign import SplitConfig
 
-    Asserts that the loss falls and that the generated functions separate the ground-truth
-    surface from the rest of space on training views. It does NOT assert that the surface
-    Jaccard beats the partial baseline: in a CPU-sized run (a few hundred steps) the network is
-    still blurry (max occupancy below the sampler's 0.85 threshold), so the sampled cloud is
-    empty (Jaccard 0); see docs/HYPERNET.md for the measured numbers.
-    """
-    cfg = TrainConfig(
-        model="tiny",
-        epochs=10_000,
-        max_steps=LEARN_STEPS,
-        batch_size=4,
-        lr=LEARN_LR,
-        query=LEARN_QUERY,
-        val_every=1_000,
-        val_max_samples=4,
+    tmp = tmp_path_factory.mktemp("hypernet2")
+    cfg = RenderConfig(renderer="raycast", views="first:2", occupancy_resolution=48)
+    render_objects(
+        builtin_sources(["soup_can", "cracker_box", "mug", "banana"]),
+        tmp / "shards",
+        cfg,
+        progress=False,
     )
-    res = train(splits, tmp_path / "run", cfg, progress=False)
-    losses = [h["train_loss"] for h in res.history]
-    assert np.mean(losses[-3:]) < 0.85 * np.mean(losses[:2]), losses
-    again = train(splits, tmp_path / "run2", cfg, progress=False)  # deterministic
-    assert [h["train_loss"] for h in again.history] == losses
-
-    adapter = HypernetAdapter(res.last_checkpoint)
-    from scdata.splits.reader import Split, fixed_size, sample_rng
-
-    on, off = [], []
-    with Split(splits / "train_views.h5", grids=None) as sp:
-        for i in range(0, len(sp), max(1, len(sp) // 6)):
-            s = sp[i]
-            norm = Normalization.from_points(s.partial_points, "partial")
-            pts = norm.apply(fixed_size(s.partial_points, 2048, sample_rng(0, i))).astype(
-                np.float32
-            )
-            (out,) = adapter.complete([ModelInput(s.sample_id, pts, "normalized", norm, np.eye(4))])
-            assert isinstance(out, ImplicitOutput)
-            gt = torch.from_numpy(norm.apply(s.gt_points_camera[::16]).astype(np.float32))
-            rng = np.random.default_rng(i)
-            far = torch.from_numpy(rng.uniform(-1, 1, (len(gt), 3)).astype(np.float32))
-            with torch.no_grad():
-                on.append(float(out.fn(gt).mean()))
-                off.append(float(out.fn(far).mean()))
-    assert np.mean(on) > np.mean(off) + 0.2, (on, off)
+    lists = tmp / "lists.yaml"
+    lists.write_text(
+        "train_model_names: [soup_can, cracker_box]\n"
+        "valid_model_names: [mug]\nholdout_model_names: [banana]\n"
+    )
+    make_splits(tmp / "shards", tmp / "splits", SplitConfig(train_view_fraction=0.5), lists)
+    return tmp / "splits"
 
 
-LEARN_STEPS = 60
-LEARN_LR = 3e-3
-LEARN_QUERY = QueryConfig(n_query=1024, tolerance=0.02, noise_std=0.05)
+#: The CPU recipe of docs/HYPERNET.md: a short cosine schedule at a high learning rate and
+#: 4096 queries per sample (measured: seeds 0, 1, 2 give surface Jaccard 0.27, 0.22, 0.35 at
+#: the seed's threshold 0.85 against the partial's 0.105).
+LEARN = TrainConfig(
+    model="tiny",
+    epochs=10_000,
+    max_steps=300,
+    batch_size=2,
+    lr=5e-3,
+    lr_schedule="cosine",
+    warmup_steps=20,
+    query=QueryConfig(n_query=4096, tolerance=0.03, noise_std=0.05),
+    val_every=10_000,
+    val_max_samples=2,
+)
+
+
+def test_tiny_model_learns_on_two_objects(two_view_splits: Path, tmp_path: Path) -> None:
+    """Brief, deterministic training of the tiny config on one view each of soup_can and
+    cracker_box: the loss falls, and the surface Jaccard of the sampled completion (the
+    published code's sampler at the seed's threshold 0.85) beats the ``partial`` baseline on
+    the training views. (Determinism of the run itself: test_train_is_deterministic_and_resumes.)
+    """
+    from scdata.adapters.sampling import SamplerConfig
+    from scdata.splits.reader import Split
+
+    with Split(two_view_splits / "train_views.h5", grids=None) as sp:
+        assert sorted(sp.sample_ids()) == ["cracker_box/0_0_0", "soup_can/0_0_0"]
+    res = train(two_view_splits, tmp_path / "run", LEARN, progress=False)
+    assert res.steps == 300
+    losses = [h["train_loss"] for h in res.history]  # one step per epoch (2 samples, batch 2)
+    assert np.mean(losses[-20:]) < 0.7 * np.mean(losses[:5]), losses[::20]
+
+    adapter = HypernetAdapter(res.last_checkpoint, sampler="code", n_points=20_000)
+    assert SamplerConfig(**adapter.sampler).threshold == 0.85  # the seed's threshold
+    j = surface_jaccard(adapter, two_view_splits / "train_views.h5")
+    assert j.n_samples == 2
+    assert 0.05 < j.partial < 0.2, j  # the partial covers the visible side only
+    assert j.model > 1.5 * j.partial, j
+    assert all(m > p for m, p in zip(j.per_sample_model, j.per_sample_partial)), j

@@ -86,6 +86,10 @@ class QueryConfig:
         return n_s, n_n, self.n_query - n_s - n_n
 
 
+#: Learning-rate schedules of :class:`TrainConfig` (see :func:`learning_rate`).
+LR_SCHEDULES = ("constant", "cosine")
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """Everything that determines a training run (stored in ``config.json`` and checkpoints)."""
@@ -95,6 +99,13 @@ class TrainConfig:
     max_steps: int | None = None  #: stop after this many optimiser steps in all (None: epochs)
     batch_size: int = 32
     lr: float = 1e-4
+    #: ``constant`` (the seed's) or ``cosine``: linear warm-up over ``warmup_steps``, then a
+    #: cosine decay from ``lr`` to ``lr * min_lr_ratio`` at the run's last step (see
+    #: :func:`learning_rate`). A function of the step and the run's length only, so resuming
+    #: gives the same rates (unless ``epochs`` / ``max_steps`` are raised on resume).
+    lr_schedule: str = "constant"
+    warmup_steps: int = 0
+    min_lr_ratio: float = 0.0
     weight_decay: float = 0.0
     grad_clip: float | None = 1.0  #: max gradient norm (the seed's clip_value) or None
     input_noise_std: float = 0.0  #: Gaussian noise on the normalised input points (robustness)
@@ -115,6 +126,12 @@ class TrainConfig:
             raise ValueError(f"TrainConfig.max_steps must be >= 1 or None, got {self.max_steps}")
         if not self.lr > 0:
             raise ValueError(f"TrainConfig.lr must be > 0, got {self.lr}")
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise ValueError(
+                f"TrainConfig.lr_schedule={self.lr_schedule!r}: choose one of {LR_SCHEDULES}"
+            )
+        if self.warmup_steps < 0 or not 0.0 <= self.min_lr_ratio <= 1.0:
+            raise ValueError("TrainConfig: warmup_steps must be >= 0, min_lr_ratio in [0, 1]")
         if self.input_noise_std < 0:
             raise ValueError("TrainConfig.input_noise_std must be >= 0")
         if self.num_threads < 1:
@@ -130,6 +147,23 @@ class TrainConfig:
         q = dict(kw.pop("query", {}) or {})
         q = {k: tuple(v) if isinstance(v, list) else v for k, v in q.items()}
         return cls(query=QueryConfig(**q), **kw)
+
+
+def learning_rate(cfg: TrainConfig, step: int, total_steps: int) -> float:
+    """The learning rate of optimiser step ``step`` (0-based) of a ``total_steps`` run.
+
+    ``constant``: ``lr`` (after the warm-up). ``cosine``: ``lr * (r + (1 - r) * (1 + cos(pi *
+    t)) / 2)`` with ``r = min_lr_ratio`` and ``t`` going from 0 after the warm-up to 1 at the
+    last step. Warm-up (both): ``lr * (step + 1) / warmup_steps`` for the first steps.
+    """
+    if step < cfg.warmup_steps:
+        return cfg.lr * (step + 1) / cfg.warmup_steps
+    if cfg.lr_schedule == "constant":
+        return cfg.lr
+    span = max(total_steps - 1 - cfg.warmup_steps, 1)
+    t = min(max(step - cfg.warmup_steps, 0) / span, 1.0)
+    r = cfg.min_lr_ratio
+    return cfg.lr * (r + (1.0 - r) * 0.5 * (1.0 + math.cos(math.pi * t)))
 
 
 @dataclass
@@ -481,6 +515,8 @@ def train(
                         perm[b * cfg.batch_size : (b + 1) * cfg.batch_size], "train", epoch
                     )
                     loss = torch.nn.functional.binary_cross_entropy_with_logits(model(x, q), lab)
+                    for group in opt.param_groups:
+                        group["lr"] = learning_rate(cfg, step, total)
                     opt.zero_grad(set_to_none=True)
                     loss.backward()
                     if cfg.grad_clip is not None:
