@@ -4,6 +4,12 @@ Render the built-in procedural objects at a subset of the protocol's 726 views (
 ``every:12``: 61 views per object), split them, benchmark the built-in adapters (partial,
 oracle, mirror, extrude, voxel-fill) on train_views / holdout_views / holdout_models, and write
 the report. Every step is resumable: rerunning the command reuses what is there.
+
+``--hypernet-steps N`` (needs torch, ``pip install scdata[model]``) also trains the seed's
+hypernetwork (tiny config, the CPU recipe of docs/HYPERNET.md) for N steps on train_views,
+selects on val, and benchmarks it as ``hypernet-tiny`` (published-code sampler, 20,000 points,
+threshold 0.75). A CPU-length run is far from the seed's days of GPU training: expect it below
+the ``partial`` baseline on the demo data (docs/HYPERNET.md has the measured table).
 """
 
 from __future__ import annotations
@@ -35,6 +41,9 @@ def add_parser(sub: Any) -> None:
                    help=f"samples per split benchmarked, seeded subset (default {DEFAULT_LIMIT}; 0 = all)")  # fmt: skip
     p.add_argument("--renderer", default="auto", choices=["auto", "osmesa", "egl", "raycast"])
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--hypernet-steps", type=int, default=0,
+                   help="also train the tiny hypernetwork this many steps and benchmark it "
+                        "(needs torch; default 0: off)")  # fmt: skip
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
 
@@ -47,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
         renderer=args.renderer,
         seed=args.seed,
         progress=not args.no_progress,
+        hypernet_steps=args.hypernet_steps,
     )
 
 
@@ -60,9 +70,11 @@ def run_demo(
     objects: list[str] | None = None,
     adapters: tuple[str, ...] = DEMO_ADAPTERS,
     split_config: Any = None,
+    hypernet_steps: int = 0,
 ) -> int:
     """The demo as a function (``objects``: a subset of the built-in names; ``split_config``: a
-    :class:`scdata.splits.SplitConfig`, default ``SplitConfig(seed=seed)``). Returns the exit code."""
+    :class:`scdata.splits.SplitConfig`, default ``SplitConfig(seed=seed)``; ``hypernet_steps``:
+    see the module docstring). Returns the exit code."""
     from scdata.adapters.registry import load_adapter
     from scdata.bench import BenchConfig, run_bench
     from scdata.render.pipeline import RenderConfig, builtin_sources, render_objects
@@ -85,13 +97,19 @@ def run_demo(
             return die(f"{len(summary.failed)} object(s) failed to render", 1)
         say(f"[2/3] splitting into {splits}")
         make_splits(shards, splits, split_config or SplitConfig(seed=seed))
+        models = [load_adapter(a) for a in adapters]
+        if hypernet_steps > 0:
+            models.append(_train_hypernet(splits, out / "hypernet", hypernet_steps, seed,
+                                          progress, say))  # fmt: skip
         say(
-            f"[3/3] benchmarking {', '.join(adapters)}"
+            f"[3/3] benchmarking {', '.join(m.name for m in models)}"
             + (f" on a seeded subset of {limit} samples per split" if limit else "")
         )
         cfg = BenchConfig(limit=limit, seed=seed, progress=progress)
-        result = run_bench([load_adapter(a) for a in adapters], splits, report, cfg, log=say)
+        result = run_bench(models, splits, report, cfg, log=say)
         files = write_report(result, log=say)
+    except ImportError as e:
+        return die(f"scdata demo --hypernet-steps needs torch: pip install 'scdata[model]' ({e})")
     except (OSError, ValueError, SplitError) as e:
         return die(str(e), 1)
     from scdata.cli.bench import _table
@@ -100,3 +118,23 @@ def run_demo(
     print(f"\ndemo done in {time.perf_counter() - t0:.0f} s; report: {files['report_html']}")
     print(f"(also {files['report_md']}; scores in {files['scores']})")
     return 0
+
+
+def _train_hypernet(
+    splits: Path, run_dir: Path, steps: int, seed: int, progress: bool, say: Any
+) -> Any:
+    """Train (or resume) the tiny hypernetwork with the CPU recipe; its adapter on best.pt."""
+    from scdata.adapters.hypernet.adapter import HypernetAdapter
+    from scdata.adapters.hypernet.train import cpu_recipe, load_checkpoint, train
+
+    cfg = cpu_recipe(steps, batch_size=8, seed=seed, val_every=5, val_max_samples=64)
+    last = run_dir / "last.pt"
+    done = last.is_file() and int(load_checkpoint(last)["step"]) >= steps
+    if done:
+        say(f"[2b] hypernet: {last} already has {steps} steps; reusing it")
+    else:
+        say(f"[2b] training the tiny hypernetwork for {steps} steps into {run_dir}")
+        train(splits, run_dir, cfg, resume=last.is_file(), progress=progress, log=say)
+    best = run_dir / "best.pt"
+    return HypernetAdapter(best if best.is_file() else last, sampler="code", n_points=20_000,
+                           threshold=0.75)  # fmt: skip

@@ -28,7 +28,12 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument(
         "--config", default="tiny", help="model configuration: tiny | paper (default tiny)"
     )
-    p.add_argument("--epochs", type=int, default=100, help="epochs (default 100)")
+    p.add_argument(
+        "--epochs",
+        type=int,
+        default=None,
+        help="epochs (default 100; with --steps: as many as the steps need)",
+    )
     p.add_argument("--steps", type=int, default=None, help="stop after this many optimiser steps")
     p.add_argument("--batch-size", type=int, default=32, help="samples per step (default 32)")
     p.add_argument("--lr", type=float, default=1e-4, help="Adam learning rate (default 1e-4)")
@@ -77,6 +82,14 @@ def add_parser(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
+def _epochs(epochs: int | None, steps: int | None) -> int:
+    """--epochs as given; unset: 100, or with --steps enough epochs for the steps (each epoch
+    has at least one step), so --steps alone decides the run's length."""
+    if epochs is not None:
+        return epochs
+    return 100 if steps is None else max(int(steps), 1)
+
+
 def run(args: argparse.Namespace) -> int:
     try:
         import torch  # noqa: F401
@@ -87,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         cfg = TrainConfig(
             model=args.config,
-            epochs=args.epochs,
+            epochs=_epochs(args.epochs, args.steps),
             max_steps=args.steps,
             batch_size=args.batch_size,
             lr=args.lr,

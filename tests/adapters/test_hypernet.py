@@ -29,6 +29,7 @@ from scdata.adapters.hypernet.model import (  # noqa: E402
 from scdata.adapters.hypernet.train import (  # noqa: E402
     QueryConfig,
     TrainConfig,
+    cpu_recipe,
     learning_rate,
     load_checkpoint,
     make_queries,
@@ -309,21 +310,23 @@ def two_view_splits(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return tmp / "splits"
 
 
-#: The CPU recipe of docs/HYPERNET.md: a short cosine schedule at a high learning rate and
-#: 4096 queries per sample (measured: seeds 0, 1, 2 give surface Jaccard 0.27, 0.22, 0.35 at
-#: the seed's threshold 0.85 against the partial's 0.105).
-LEARN = TrainConfig(
-    model="tiny",
-    epochs=10_000,
-    max_steps=300,
-    batch_size=2,
-    lr=5e-3,
-    lr_schedule="cosine",
-    warmup_steps=20,
-    query=QueryConfig(n_query=4096, tolerance=0.03, noise_std=0.05),
-    val_every=10_000,
-    val_max_samples=2,
-)
+#: The CPU recipe (measured: seeds 0, 1, 2 give surface Jaccard 0.27, 0.22, 0.35 at the seed's
+#: threshold 0.85 against the partial's 0.105).
+LEARN = cpu_recipe(300, batch_size=2, val_every=10_000, val_max_samples=2)
+
+
+def test_cpu_recipe_is_the_documented_one() -> None:
+    r = cpu_recipe(300)
+    assert (r.model, r.max_steps, r.batch_size, r.lr, r.lr_schedule, r.warmup_steps) == (
+        "tiny",
+        300,
+        2,
+        5e-3,
+        "cosine",
+        20,
+    )
+    assert (r.query.n_query, r.query.tolerance, r.query.noise_std) == (4096, 0.03, 0.05)
+    assert cpu_recipe(4).warmup_steps == 2 and cpu_recipe(4).epochs == 4
 
 
 def test_tiny_model_learns_on_two_objects(two_view_splits: Path, tmp_path: Path) -> None:

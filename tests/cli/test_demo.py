@@ -30,3 +30,23 @@ def test_demo_small(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
 def test_demo_cli_defaults() -> None:
     a = build_parser().parse_args(["demo"])
     assert a.views == "every:12" and a.limit == 120 and a.out == "scdata-demo"
+
+
+def test_demo_with_hypernet(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("torch")
+    out = tmp_path / "demo"
+    objs = ["soup_can", "cracker_box", "orange", "mug", "bowl", "banana"]
+    kw = dict(views="first:3", limit=2, progress=False, objects=objs, adapters=("partial",),
+              split_config=SplitConfig(seed=0, n_val_objects=1), hypernet_steps=2)  # fmt: skip
+    assert run_demo(out, **kw) == 0  # type: ignore[arg-type]
+    md = (out / "report" / "report.md").read_text()
+    assert "| partial |" in md and "| hypernet-tiny |" in md
+    assert (out / "hypernet" / "best.pt").is_file()
+    capsys.readouterr()
+    assert run_demo(out, **kw) == 0  # type: ignore[arg-type]  # rerun: the trained run is reused
+    assert "already has 2 steps" in capsys.readouterr().err
+
+
+def test_demo_cli_hypernet_flag() -> None:
+    assert build_parser().parse_args(["demo"]).hypernet_steps == 0
+    assert build_parser().parse_args(["demo", "--hypernet-steps", "50"]).hypernet_steps == 50

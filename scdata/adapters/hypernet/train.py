@@ -149,6 +149,29 @@ class TrainConfig:
         return cls(query=QueryConfig(**q), **kw)
 
 
+def cpu_recipe(max_steps: int = 300, batch_size: int = 2, **overrides: Any) -> TrainConfig:
+    """The short-run recipe for CPUs (docs/HYPERNET.md; the learning test and ``scdata demo
+    --hypernet-steps`` use it): the tiny config, Adam at 5e-3 with ``min(20, max_steps // 2)``
+    warm-up steps and a cosine decay to 0, 4096 queries per sample, tolerance 0.03 and
+    near-surface noise 0.05 (normalised units), ``max_steps`` steps whatever the epoch count.
+
+    The seed's own settings (lr 1e-4 constant, batch 32, tolerance 0.005, noise 0.1) are
+    :class:`TrainConfig`'s defaults; they need a GPU-length run. ``overrides``: any other
+    :class:`TrainConfig` field.
+    """
+    base = TrainConfig(
+        model="tiny",
+        epochs=max(int(max_steps), 1),
+        max_steps=max_steps,
+        batch_size=batch_size,
+        lr=5e-3,
+        lr_schedule="cosine",
+        warmup_steps=min(20, max_steps // 2),
+        query=QueryConfig(n_query=4096, tolerance=0.03, noise_std=0.05),
+    )
+    return replace(base, **overrides)
+
+
 def learning_rate(cfg: TrainConfig, step: int, total_steps: int) -> float:
     """The learning rate of optimiser step ``step`` (0-based) of a ``total_steps`` run.
 
