@@ -310,7 +310,7 @@ def two_view_splits(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return tmp / "splits"
 
 
-#: The CPU recipe (measured: seeds 0, 1, 2 give surface Jaccard 0.27, 0.22, 0.35 at the seed's
+#: The CPU recipe (measured: seeds 0, 1, 2 give surface Jaccard 0.35, 0.41, 0.34 at the seed's
 #: threshold 0.85 against the partial's 0.105).
 LEARN = cpu_recipe(300, batch_size=2, val_every=10_000, val_max_samples=2)
 
@@ -321,7 +321,7 @@ def test_cpu_recipe_is_the_documented_one() -> None:
         "tiny",
         300,
         2,
-        5e-3,
+        1e-3,
         "cosine",
         20,
     )

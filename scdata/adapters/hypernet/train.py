@@ -151,7 +151,7 @@ class TrainConfig:
 
 def cpu_recipe(max_steps: int = 300, batch_size: int = 2, **overrides: Any) -> TrainConfig:
     """The short-run recipe for CPUs (docs/HYPERNET.md; the learning test and ``scdata demo
-    --hypernet-steps`` use it): the tiny config, Adam at 5e-3 with ``min(20, max_steps // 2)``
+    --hypernet-steps`` use it): the tiny config, Adam at 1e-3 with ``min(20, max_steps // 2)``
     warm-up steps and a cosine decay to 0, 4096 queries per sample, tolerance 0.03 and
     near-surface noise 0.05 (normalised units), ``max_steps`` steps whatever the epoch count.
 
@@ -164,7 +164,7 @@ def cpu_recipe(max_steps: int = 300, batch_size: int = 2, **overrides: Any) -> T
         epochs=max(int(max_steps), 1),
         max_steps=max_steps,
         batch_size=batch_size,
-        lr=5e-3,
+        lr=1e-3,
         lr_schedule="cosine",
         warmup_steps=min(20, max_steps // 2),
         query=QueryConfig(n_query=4096, tolerance=0.03, noise_std=0.05),
