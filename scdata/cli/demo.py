@@ -7,9 +7,10 @@ the report. Every step is resumable: rerunning the command reuses what is there.
 
 ``--hypernet-steps N`` (needs torch, ``pip install scdata[model]``) also trains the seed's
 hypernetwork (tiny config, the CPU recipe of docs/HYPERNET.md) for N steps on train_views,
-selects on val, and benchmarks it as ``hypernet-tiny`` (published-code sampler, 20,000 points,
-threshold 0.75). A CPU-length run is far from the seed's days of GPU training: expect it below
-the ``partial`` baseline on the demo data (docs/HYPERNET.md has the measured table).
+selects on val (``best.pt``), and benchmarks it as ``hypernet-tiny`` (the published code's
+sampler, 20,000 points, the seed's threshold 0.85). A CPU-length run is far from the seed's days
+of GPU training: expect it near the ``partial`` baseline on the views it trained on and below it
+on new views and objects (docs/HYPERNET.md has the measured table).
 """
 
 from __future__ import annotations
@@ -136,5 +137,4 @@ def _train_hypernet(
         say(f"[2b] training the tiny hypernetwork for {steps} steps into {run_dir}")
         train(splits, run_dir, cfg, resume=last.is_file(), progress=progress, log=say)
     best = run_dir / "best.pt"
-    return HypernetAdapter(best if best.is_file() else last, sampler="code", n_points=20_000,
-                           threshold=0.75)  # fmt: skip
+    return HypernetAdapter(best if best.is_file() else last, sampler="code", n_points=20_000)
