@@ -7,7 +7,7 @@ the report. Every step is resumable: rerunning the command reuses what is there.
 
 ``--hypernet-steps N`` (needs torch, ``pip install scdata[model]``) also trains the seed's
 hypernetwork (tiny config, the CPU recipe of docs/HYPERNET.md) for N steps on train_views,
-selects on val (``best.pt``), and benchmarks it as ``hypernet-tiny`` (the published code's
+and benchmarks its final checkpoint (``last.pt``) as ``hypernet-tiny`` (the published code's
 sampler, 20,000 points, the seed's threshold 0.85). A CPU-length run is far from the seed's days
 of GPU training: expect it near the ``partial`` baseline on the views it trained on and below it
 on new views and objects (docs/HYPERNET.md has the measured table).
@@ -124,7 +124,12 @@ def run_demo(
 def _train_hypernet(
     splits: Path, run_dir: Path, steps: int, seed: int, progress: bool, say: Any
 ) -> Any:
-    """Train (or resume) the tiny hypernetwork with the CPU recipe; its adapter on best.pt."""
+    """Train (or resume) the tiny hypernetwork with the CPU recipe; its adapter on last.pt.
+
+    last.pt, the fixed-length run, not best.pt: on the demo data the validation BCE picks an
+    early, blurry checkpoint (step 430-1505 of 3000) whose occupancy stays below the seed's
+    0.85 on some samples, while the final one scores higher on every split (docs/HYPERNET.md).
+    Neither choice looks at a test split."""
     from scdata.adapters.hypernet.adapter import HypernetAdapter
     from scdata.adapters.hypernet.train import cpu_recipe, load_checkpoint, train
 
@@ -136,5 +141,4 @@ def _train_hypernet(
     else:
         say(f"[2b] training the tiny hypernetwork for {steps} steps into {run_dir}")
         train(splits, run_dir, cfg, resume=last.is_file(), progress=progress, log=say)
-    best = run_dir / "best.pt"
-    return HypernetAdapter(best if best.is_file() else last, sampler="code", n_points=20_000)
+    return HypernetAdapter(last, sampler="code", n_points=20_000)

@@ -41,7 +41,7 @@ def test_demo_with_hypernet(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     assert run_demo(out, **kw) == 0  # type: ignore[arg-type]
     md = (out / "report" / "report.md").read_text()
     assert "| partial |" in md and "| hypernet-tiny |" in md
-    assert (out / "hypernet" / "best.pt").is_file()
+    assert (out / "hypernet" / "last.pt").is_file()
     capsys.readouterr()
     assert run_demo(out, **kw) == 0  # type: ignore[arg-type]  # rerun: the trained run is reused
     assert "already has 2 steps" in capsys.readouterr().err
