@@ -86,6 +86,11 @@ def run_demo(
     def say(m: str) -> None:
         print(m, file=sys.stderr)
 
+    if hypernet_steps > 0:
+        try:  # before rendering: say at once, not minutes later, that torch is missing
+            import torch  # noqa: F401
+        except ImportError:
+            return die("scdata demo --hypernet-steps needs torch: pip install 'scdata[model]'")
     t0 = time.perf_counter()
     shards, splits, report = out / "shards", out / "splits", out / "report"
     try:
@@ -109,8 +114,6 @@ def run_demo(
         cfg = BenchConfig(limit=limit, seed=seed, progress=progress)
         result = run_bench(models, splits, report, cfg, log=say)
         files = write_report(result, log=say)
-    except ImportError as e:
-        return die(f"scdata demo --hypernet-steps needs torch: pip install 'scdata[model]' ({e})")
     except (OSError, ValueError, SplitError) as e:
         return die(str(e), 1)
     from scdata.cli.bench import _table
@@ -130,12 +133,23 @@ def _train_hypernet(
     early, blurry checkpoint (step 430-1505 of 3000) whose occupancy stays below the seed's
     0.85 on some samples, while the final one scores higher on every split (docs/HYPERNET.md).
     Neither choice looks at a test split."""
+    from dataclasses import replace
+
     from scdata.adapters.hypernet.adapter import HypernetAdapter
-    from scdata.adapters.hypernet.train import cpu_recipe, load_checkpoint, train
+    from scdata.adapters.hypernet.train import TrainConfig, cpu_recipe, load_checkpoint, train
 
     cfg = cpu_recipe(steps, batch_size=8, seed=seed, val_every=5, val_max_samples=64)
     last = run_dir / "last.pt"
-    done = last.is_file() and int(load_checkpoint(last)["step"]) >= steps
+    done = False
+    if last.is_file():
+        ck = load_checkpoint(last)
+        old = TrainConfig.from_dict(ck["train_config"])
+        if replace(old, epochs=cfg.epochs, max_steps=cfg.max_steps) != cfg:
+            raise ValueError(
+                f"{run_dir}: holds a hypernet run with another training config "
+                "(made by another scdata version?); remove it or use another --out"
+            )
+        done = int(ck["step"]) >= steps
     if done:
         say(f"[2b] hypernet: {last} already has {steps} steps; reusing it")
     else:

@@ -37,6 +37,7 @@ from scdata.adapters.hypernet.train import (  # noqa: E402
     train,
 )
 from scdata.grids import Normalization  # noqa: E402
+from tests.hypernet_data import render_splits  # noqa: E402
 
 #: A very small network for the fast tests (the tiny config with fewer points and channels).
 MICRO = replace(
@@ -137,28 +138,9 @@ def test_model_is_deterministic_for_a_seed() -> None:
 # ------------------------------------------------------------------------------- data and training
 
 
-def _render_splits(tmp: Path, names: list[str], every: int) -> Path:
-    from scdata.render.pipeline import RenderConfig, builtin_sources, render_objects
-    from scdata.splits import make_splits
-
-    cfg = RenderConfig(renderer="raycast", views=f"every:{every}", occupancy_resolution=48)
-    render_objects(builtin_sources(names), tmp / "shards", cfg, progress=False)
-    # make_splits needs a non-empty val and holdout_models split: with two training objects
-    # (soup_can, cracker_box) a third object is the validation object and a fourth the holdout.
-    lists = tmp / "lists.yaml"
-    lists.write_text(
-        f"train_model_names: [{names[0]}, {names[1]}]\n"
-        f"valid_model_names: [{names[2]}]\nholdout_model_names: [{names[3]}]\n"
-    )
-    make_splits(tmp / "shards", tmp / "splits", None, lists)
-    return tmp / "splits"
-
-
 @pytest.fixture(scope="module")
 def splits(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return _render_splits(
-        tmp_path_factory.mktemp("hypernet"), ["soup_can", "cracker_box", "mug", "banana"], 30
-    )
+    return render_splits(tmp_path_factory.mktemp("hypernet"), "every:30")
 
 
 def test_queries_labels_against_a_brute_force_distance(splits: Path) -> None:
@@ -289,25 +271,8 @@ def test_adapter_returns_implicit_occupancy(splits: Path) -> None:
 def two_view_splits(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """One training view per training object (soup_can/0_0_0, cracker_box/0_0_0): the first 2
     protocol views of 4 objects, half of each training object's views to train_views."""
-    from scdata.render.pipeline import RenderConfig, builtin_sources, render_objects
-    from scdata.splits import make_splits
-    from scdata.splits.assign import SplitConfig
-
     tmp = tmp_path_factory.mktemp("hypernet2")
-    cfg = RenderConfig(renderer="raycast", views="first:2", occupancy_resolution=48)
-    render_objects(
-        builtin_sources(["soup_can", "cracker_box", "mug", "banana"]),
-        tmp / "shards",
-        cfg,
-        progress=False,
-    )
-    lists = tmp / "lists.yaml"
-    lists.write_text(
-        "train_model_names: [soup_can, cracker_box]\n"
-        "valid_model_names: [mug]\nholdout_model_names: [banana]\n"
-    )
-    make_splits(tmp / "shards", tmp / "splits", SplitConfig(train_view_fraction=0.5), lists)
-    return tmp / "splits"
+    return render_splits(tmp, "first:2", train_view_fraction=0.5)
 
 
 #: The CPU recipe (measured: seeds 0, 1, 2 give surface Jaccard 0.35, 0.41, 0.34 at the seed's

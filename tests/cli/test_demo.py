@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from scdata.cli.demo import DEMO_ADAPTERS, run_demo
+from scdata.cli.demo import DEMO_ADAPTERS, _train_hypernet, run_demo
 from scdata.cli.main import build_parser
 from scdata.splits.assign import SplitConfig
 
@@ -45,6 +45,9 @@ def test_demo_with_hypernet(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     capsys.readouterr()
     assert run_demo(out, **kw) == 0  # type: ignore[arg-type]  # rerun: the trained run is reused
     assert "already has 2 steps" in capsys.readouterr().err
+    # a run folder trained with another recipe is refused, not silently reused
+    with pytest.raises(ValueError, match="another training config"):
+        _train_hypernet(out / "splits", out / "hypernet", 2, 1, False, print)
 
 
 def test_demo_cli_hypernet_flag() -> None:

@@ -11,6 +11,7 @@ pytest.importorskip("torch")
 
 from scdata.cli.main import main
 from scdata.cli.train import _epochs
+from tests.hypernet_data import render_splits
 
 
 def test_epochs_default_follows_steps() -> None:
@@ -21,21 +22,8 @@ def test_epochs_default_follows_steps() -> None:
 
 @pytest.fixture(scope="module")
 def splits(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from scdata.render.pipeline import RenderConfig, builtin_sources, render_objects
-    from scdata.splits import make_splits
-    from scdata.splits.assign import SplitConfig
-
     tmp = tmp_path_factory.mktemp("train_cli")
-    cfg = RenderConfig(renderer="raycast", views="first:2", occupancy_resolution=32)
-    names = ["soup_can", "cracker_box", "mug", "banana"]
-    render_objects(builtin_sources(names), tmp / "shards", cfg, progress=False)
-    lists = tmp / "lists.yaml"
-    lists.write_text(
-        "train_model_names: [soup_can, cracker_box]\n"
-        "valid_model_names: [mug]\nholdout_model_names: [banana]\n"
-    )
-    make_splits(tmp / "shards", tmp / "splits", SplitConfig(train_view_fraction=0.5), lists)
-    return tmp / "splits"
+    return render_splits(tmp, "first:2", train_view_fraction=0.5, occupancy_resolution=32)
 
 
 def test_train_cli_runs_the_steps_with_the_schedule(
