@@ -10,7 +10,8 @@ Two published placements (PROTOCOL.md section 3), plus one that needs no ground 
 ``varley`` (Varley et al. 2017, Lundell et al. 2019)
     Anchored to the *partial* cloud: the centre of its bounding box sits at voxel coordinates
     ``(20, 20, 18)`` (= ``(0.5, 0.5, 0.45) * 40``) and ``voxel_size = max extent / (0.8 * 40)``.
-    Points outside ``[0, 40)`` are dropped.
+    The published mask keeps a point only when ``index.max() < 40 and index.min() > 0``
+    (out-of-bounds rule ``"drop_first"``: index 0 is dropped on every axis, as is >= 40).
 ``hyperpcr`` (Rosasco et al.)
     Anchored to the *ground truth*: centred on its bounding-box centre, scaled by its largest
     extent into ``[-0.5, 0.5]^3``, voxel ``0.025`` in those units (``= extent / 40`` metric);
@@ -19,10 +20,18 @@ Two published placements (PROTOCOL.md section 3), plus one that needs no ground 
 ``hyperpcr_partial``
     The hyperpcr rule applied to the *partial* cloud's bounding box: the same grid maths, but
     computable at test time without the ground truth.
+
+The conventions are registered ONCE, in :data:`GRID_CONVENTIONS` (name, builder, whether it
+needs the ground truth at test time, out-of-bounds rule, description, the published code it
+reproduces): the CLI's choices, the defaults, the docs' table and every validation read it.
+:func:`grid_convention` is the lookup; an unknown name is a ``ValueError`` listing the known
+ones. A per-view placement is written and read only through :meth:`GridSpec.to_columns` /
+:meth:`GridSpec.from_columns`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -30,9 +39,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 GRID_RESOLUTION = 40
-CONVENTIONS = ("varley", "hyperpcr", "hyperpcr_partial")
 Convention = Literal["varley", "hyperpcr", "hyperpcr_partial"]
-OutOfBounds = Literal["drop", "clip"]
+#: ``drop``: keep ``0 <= index < n``; ``drop_first``: keep ``0 < index < n`` (Varley's published
+#: mask, ``index.max() < 40 and index.min() > 0``); ``clip``: clamp to ``[0, n - 1]``.
+OutOfBounds = Literal["drop", "drop_first", "clip"]
+OUT_OF_BOUNDS_RULES: tuple[str, ...] = ("drop", "drop_first", "clip")
 
 #: Varley: partial-box centre at these fractional grid coordinates.
 VARLEY_CENTER_FRACTION = (0.5, 0.5, 0.45)
@@ -82,9 +93,10 @@ class GridSpec:
             raise ValueError(
                 f"GridSpec: voxel_size must be a positive number, got {self.voxel_size}"
             )
-        if self.out_of_bounds not in ("drop", "clip"):
+        if self.out_of_bounds not in OUT_OF_BOUNDS_RULES:
             raise ValueError(
-                f"GridSpec: out_of_bounds must be 'drop' or 'clip', got {self.out_of_bounds!r}"
+                f"GridSpec: out_of_bounds must be one of {', '.join(OUT_OF_BOUNDS_RULES)}, "
+                f"got {self.out_of_bounds!r}"
             )
 
     # -- construction ------------------------------------------------------------------------
@@ -101,7 +113,7 @@ class GridSpec:
         voxel = extent / (VARLEY_FILL_FRACTION * resolution)
         center = (lo + hi) / 2.0
         origin = center - voxel * resolution * np.asarray(VARLEY_CENTER_FRACTION)
-        return cls(_t3(origin), voxel, (resolution,) * 3, "varley", "drop")
+        return cls(_t3(origin), voxel, (resolution,) * 3, "varley", "drop_first")
 
     @classmethod
     def from_normalization(
@@ -138,18 +150,14 @@ class GridSpec:
         gt_points: NDArray[np.floating[Any]] | None = None,
         resolution: int = GRID_RESOLUTION,
     ) -> GridSpec:
-        """Build the grid of a named convention (``gt_points`` needed for ``hyperpcr``)."""
-        if convention == "varley":
-            return cls.varley(partial_points, resolution)
-        if convention == "hyperpcr":
-            if gt_points is None:
-                raise ValueError(
-                    "GridSpec.for_convention: 'hyperpcr' needs the ground-truth points"
-                )
-            return cls.hyperpcr(gt_points, resolution)
-        if convention == "hyperpcr_partial":
-            return cls.hyperpcr_partial(partial_points, resolution)
-        raise ValueError(f"unknown grid convention {convention!r}; known: {', '.join(CONVENTIONS)}")
+        """Build the grid of a registered convention (``gt_points`` needed where the
+        convention's ``needs_ground_truth``)."""
+        conv = grid_convention(convention)
+        if conv.needs_ground_truth and gt_points is None:
+            raise ValueError(
+                f"GridSpec.for_convention: {convention!r} needs the ground-truth points"
+            )
+        return conv.build(partial_points, gt_points, resolution)
 
     # -- geometry ----------------------------------------------------------------------------
     @property
@@ -167,20 +175,31 @@ class GridSpec:
     def indices(self, points: NDArray[np.floating[Any]]) -> NDArray[np.int64]:
         """Voxel indices of ``points`` under this grid's out-of-bounds rule, shape (M, 3).
 
-        ``drop``: points outside the grid are removed; ``clip``: clamped to border voxels.
+        ``drop``: points outside the grid are removed; ``drop_first``: those and the points in
+        index 0 of any axis are removed; ``clip``: clamped to border voxels.
         Non-finite points are always removed.
         """
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         if not np.isfinite(p).all():
             p = p[np.isfinite(p).all(axis=1)]
         idx = np.floor((p - np.asarray(self.origin)) / self.voxel_size).astype(np.int64)
-        nx, ny, nz = self.shape
         if self.out_of_bounds == "clip":
             return np.clip(idx, 0, np.asarray(self.shape) - 1)
+        return idx[self.keep_mask(idx)]
+
+    def keep_mask(self, idx: NDArray[np.integer[Any]]) -> NDArray[np.bool_]:
+        """Which (M, 3) integer indices this grid's out-of-bounds rule keeps (``clip`` keeps all).
+
+        ``drop``: ``0 <= index < n`` on every axis; ``drop_first``: ``0 < index < n`` (Varley's
+        ``index.max() < 40 and index.min() > 0``).
+        """
+        if self.out_of_bounds == "clip":
+            return np.ones(len(idx), dtype=bool)
+        lo = 1 if self.out_of_bounds == "drop_first" else 0
+        nx, ny, nz = self.shape
         x, y, z = idx[:, 0], idx[:, 1], idx[:, 2]
         # Column-wise comparisons: much faster than a (M, 3) reduction along axis 1.
-        keep = (x >= 0) & (x < nx) & (y >= 0) & (y < ny) & (z >= 0) & (z < nz)
-        return idx[keep]
+        return (x >= lo) & (x < nx) & (y >= lo) & (y < ny) & (z >= lo) & (z < nz)
 
     def voxelize(self, points: NDArray[np.floating[Any]]) -> NDArray[np.bool_]:
         """Surface occupancy: a voxel is occupied when at least one point falls in it."""
@@ -209,7 +228,7 @@ class GridSpec:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> GridSpec:
         oob = str(d.get("out_of_bounds", "drop"))
-        if oob not in ("drop", "clip"):
+        if oob not in OUT_OF_BOUNDS_RULES:
             raise ValueError(f"GridSpec.from_dict: bad out_of_bounds {oob!r}")
         shape = tuple(int(s) for s in d.get("shape", (GRID_RESOLUTION,) * 3))
         if len(shape) != 3:
@@ -219,14 +238,195 @@ class GridSpec:
             float(d["voxel_size"]),
             (shape[0], shape[1], shape[2]),
             str(d.get("convention", "custom")),
-            "clip" if oob == "clip" else "drop",
+            _oob(oob),
             str(d.get("frame", "camera")),
         )
 
+    # The per-view placement columns: one row per view / sample, the rest in attributes.
+    @staticmethod
+    def to_columns(
+        specs: Sequence[GridSpec | None], convention: str
+    ) -> tuple[dict[str, Any], dict[str, NDArray[np.float64]]]:
+        """The ONE way per-view placements of one convention are written.
+
+        Returns ``(attrs, columns)``: ``attrs`` = ``convention``, ``shape``, ``out_of_bounds``,
+        ``frame`` (shared by all rows; a mix is an error), ``columns`` = ``origin`` (V, 3) and
+        ``voxel_size`` (V,) float64, NaN where a view has no grid (``None``: no partial points).
+        """
+        keys = {(s.shape, s.out_of_bounds, s.frame) for s in specs if s is not None}
+        if len(keys) > 1:
+            raise ValueError(f"GridSpec.to_columns: {convention!r} mixes placements {sorted(keys)}")
+        first = next((s for s in specs if s is not None), None)
+        conv = GRID_CONVENTIONS.get(convention)
+        attrs: dict[str, Any] = {
+            "convention": convention,
+            "shape": list(first.shape if first else (GRID_RESOLUTION,) * 3),
+            "out_of_bounds": (
+                first.out_of_bounds if first else (conv.out_of_bounds if conv else "drop")
+            ),
+            "frame": first.frame if first else "camera",
+        }
+        nan3 = (np.nan, np.nan, np.nan)
+        origin = np.array([s.origin if s else nan3 for s in specs], np.float64).reshape(-1, 3)
+        voxel = np.array([s.voxel_size if s else np.nan for s in specs], np.float64)
+        return attrs, {"origin": origin, "voxel_size": voxel}
+
+    @classmethod
+    def from_columns(
+        cls, attrs: Mapping[str, Any], origin: Any, voxel_size: Any
+    ) -> GridSpec | None:
+        """The ONE way a per-view placement is read: ``attrs`` as written by :meth:`to_columns`
+        (an HDF5 group's ``attrs`` works), one row's ``origin`` (3,) and ``voxel_size``.
+        ``None`` where the row is NaN (that view has no grid)."""
+        o = np.asarray(origin, dtype=np.float64).reshape(-1)
+        v = float(np.asarray(voxel_size, dtype=np.float64))
+        if o.shape != (3,):
+            raise ValueError(f"GridSpec.from_columns: origin must have 3 entries, got {o.shape}")
+        if not (np.isfinite(o).all() and np.isfinite(v)):
+            return None
+        return cls.from_dict(
+            {
+                "origin": o,
+                "voxel_size": v,
+                "shape": [int(x) for x in attrs["shape"]],
+                "convention": str(attrs.get("convention", "custom")),
+                "out_of_bounds": str(attrs.get("out_of_bounds", "drop")),
+                "frame": str(attrs.get("frame", "camera")),
+            }
+        )
+
+
+def _oob(name: str) -> OutOfBounds:
+    if name == "clip":
+        return "clip"
+    if name == "drop_first":
+        return "drop_first"
+    if name == "drop":
+        return "drop"
+    raise ValueError(
+        f"unknown out-of-bounds rule {name!r}; known: {', '.join(OUT_OF_BOUNDS_RULES)}"
+    )
+
+
+# -- the registry of grid conventions ---------------------------------------------------------
+GridBuilder = Callable[
+    [NDArray[np.floating[Any]], "NDArray[np.floating[Any]] | None", int], "GridSpec"
+]
+
+
+@dataclass(frozen=True)
+class GridConvention:
+    """A named grid convention: how a view's 40^3 grid is placed and what it reproduces.
+
+    ``build(partial_camera, gt_points_camera, resolution)`` makes the view's :class:`GridSpec`
+    (``gt_points_camera`` may be None unless ``needs_ground_truth``).
+    """
+
+    name: str
+    build: GridBuilder
+    needs_ground_truth: bool  # at test time: the placement is computed from the ground truth
+    out_of_bounds: OutOfBounds
+    description: str  # one line
+    reproduces: str  # the published code it reproduces and how that was verified
+
+
+def _build_varley(p: Any, gt: Any, resolution: int) -> GridSpec:
+    return GridSpec.varley(p, resolution)
+
+
+def _build_hyperpcr(p: Any, gt: Any, resolution: int) -> GridSpec:
+    return GridSpec.hyperpcr(gt, resolution)
+
+
+def _build_hyperpcr_partial(p: Any, gt: Any, resolution: int) -> GridSpec:
+    return GridSpec.hyperpcr_partial(p, resolution)
+
+
+GRID_CONVENTIONS: dict[str, GridConvention] = {
+    c.name: c
+    for c in (
+        GridConvention(
+            "varley",
+            _build_varley,
+            False,
+            "drop_first",
+            "anchored to the partial: its box centre at voxel (20, 20, 18), voxel = its extent / 32",
+            "Varley et al. 2017 / Lundell et al. 2019 (USN) grid code: placement, the "
+            "index.min() > 0 / index.max() < 40 mask, binvox 256^3 corner ground truth; "
+            "checked against an independent re-implementation of the published arithmetic "
+            "(tests/test_published_conventions.py, scripts/check_published_conventions.py)",
+        ),
+        GridConvention(
+            "hyperpcr",
+            _build_hyperpcr,
+            True,
+            "clip",
+            "the ground truth's box centre, voxel = gt extent / 40 (0.025 normalised), clipped",
+            "Rosasco et al. (hyperpcr) evaluation code: normalisation by the ground truth's box, "
+            "floor((p + 0.5) / 0.025) clipped to [0, 39]; checked against an independent "
+            "re-implementation (tests/test_grids.py)",
+        ),
+        GridConvention(
+            "hyperpcr_partial",
+            _build_hyperpcr_partial,
+            False,
+            "clip",
+            "the hyperpcr rule on the partial's box: computable at test time",
+            "no published code (scdata's test-time variant of hyperpcr)",
+        ),
+    )
+}
+#: Every registered convention name, in registry order.
+CONVENTIONS: tuple[str, ...] = tuple(GRID_CONVENTIONS)
+#: What is rendered, split and scored when nothing is asked for.
+DEFAULT_CONVENTIONS: tuple[str, ...] = ("varley", "hyperpcr")
+
+
+def grid_convention(name: str) -> GridConvention:
+    """The registered convention ``name``; ``ValueError`` naming the known ones otherwise."""
+    try:
+        return GRID_CONVENTIONS[name]
+    except (KeyError, TypeError):
+        raise ValueError(
+            f"unknown grid convention {name!r}; known: {', '.join(GRID_CONVENTIONS)}"
+        ) from None
+
+
+def check_conventions(names: Iterable[str], where: str = "conventions") -> tuple[str, ...]:
+    """Validate convention names before any work starts: the names, deduplicated in order.
+
+    Raises ``ValueError`` (``where`` names the argument) listing every unknown name and the
+    known ones, or when ``names`` is empty.
+    """
+    out = tuple(dict.fromkeys(str(n).strip() for n in names if str(n).strip()))
+    bad = [n for n in out if n not in GRID_CONVENTIONS]
+    if bad:
+        raise ValueError(
+            f"{where}: unknown grid convention(s) {', '.join(map(repr, bad))}; "
+            f"known: {', '.join(GRID_CONVENTIONS)}"
+        )
+    if not out:
+        raise ValueError(f"{where}: no grid convention given; known: {', '.join(GRID_CONVENTIONS)}")
+    return out
+
 
 def default_out_of_bounds(convention: str) -> OutOfBounds:
-    """The published out-of-bounds rule of a convention."""
-    return "drop" if convention == "varley" else "clip"
+    """The published out-of-bounds rule of a registered convention."""
+    return grid_convention(convention).out_of_bounds
+
+
+def conventions_markdown() -> str:
+    """The registry as a Markdown table (the README's convention table is checked against it)."""
+    rows = [
+        "| convention | placement | ground truth at test time | outside points | reproduces |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for c in GRID_CONVENTIONS.values():
+        rows.append(
+            f"| `{c.name}` | {c.description} | {'yes' if c.needs_ground_truth else 'no'} "
+            f"| `{c.out_of_bounds}` | {c.reproduces} |"
+        )
+    return "\n".join(rows)
 
 
 def pack_grid(grid: NDArray[np.bool_]) -> NDArray[np.uint8]:

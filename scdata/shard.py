@@ -252,11 +252,10 @@ def write_shard(path: str | os.PathLike[str], c: ShardContent) -> Path:
             grids = f.create_group("grids")
             for conv, vg in c.grids.items():
                 g = grids.create_group(conv)
-                shape = _first_shape(vg.specs)
-                g.attrs["convention"] = conv
-                g.attrs["shape"] = list(shape)
-                g.attrs["out_of_bounds"] = next((s.out_of_bounds for s in vg.specs if s), "drop")
-                g.attrs["frame"] = "camera"
+                gattrs, columns = GridSpec.to_columns(vg.specs, conv)
+                shape = tuple(gattrs["shape"])
+                for k, v in gattrs.items():
+                    g.attrs[k] = v
                 g.attrs["packing"] = "numpy.packbits of the C-order (x slowest) boolean grid"
                 nbytes = (int(np.prod(shape)) + 7) // 8
                 for kind in GRID_KINDS:
@@ -268,17 +267,8 @@ def write_shard(path: str | os.PathLike[str], c: ShardContent) -> Path:
                     g.create_dataset(
                         kind, data=packed, chunks=(max(1, min(V, 64)), nbytes), **_COMPRESSION
                     )
-                nan3 = (np.nan, np.nan, np.nan)
-                g.create_dataset(
-                    "origin",
-                    data=np.array([s.origin if s else nan3 for s in vg.specs], np.float64).reshape(
-                        V, 3
-                    ),
-                )
-                g.create_dataset(
-                    "voxel_size",
-                    data=np.array([s.voxel_size if s else np.nan for s in vg.specs], np.float64),
-                )
+                for k, col in columns.items():
+                    g.create_dataset(k, data=col)
             f.attrs["complete"] = 1
             f.flush()
         with open(tmp, "rb") as fh:
@@ -540,19 +530,8 @@ class Shard:
 
     def grid_spec(self, convention: str, v: int) -> GridSpec | None:
         g = self._grid_group(convention)
-        origin = g["origin"][v]
-        if not np.isfinite(origin).all():
-            return None
-        shape = tuple(int(s) for s in g.attrs["shape"])
-        return GridSpec.from_dict(
-            {
-                "origin": origin.tolist(),
-                "voxel_size": float(g["voxel_size"][v]),
-                "shape": shape,
-                "convention": convention,
-                "out_of_bounds": str(g.attrs["out_of_bounds"]),
-                "frame": str(g.attrs.get("frame", "camera")),
-            }
+        return GridSpec.from_columns(
+            {**dict(g.attrs), "convention": convention}, g["origin"][v], g["voxel_size"][v]
         )
 
     def grid(self, convention: str, kind: str, v: int) -> NDArray[np.bool_]:

@@ -28,7 +28,7 @@ def test_varley_convention_by_hand() -> None:
     np.testing.assert_allclose(
         spec.origin, np.array([0.16, 0.08, 1.04]) - 0.01 * np.array([20, 20, 18])
     )
-    assert spec.out_of_bounds == "drop" and spec.frame == "camera"
+    assert spec.out_of_bounds == "drop_first" and spec.frame == "camera"
     idx = spec.indices(np.array([[0.16, 0.08, 1.04], [5.0, 0, 0]]))
     np.testing.assert_array_equal(idx, [[20, 20, 18]])  # the far point is dropped
 

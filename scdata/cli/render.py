@@ -10,6 +10,8 @@ from scdata.cli.common import add_executor_args, add_seed, die, executor_from_ar
 
 
 def add_parser(sub: Any) -> None:
+    from scdata.grids import CONVENTIONS, DEFAULT_CONVENTIONS
+
     p = sub.add_parser(
         "render",
         help="render meshes at the protocol's views into one HDF5 shard per object",
@@ -43,8 +45,8 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument(
         "--conventions",
-        default="varley,hyperpcr",
-        help="grid conventions to store (varley,hyperpcr,hyperpcr_partial)",
+        default=",".join(DEFAULT_CONVENTIONS),
+        help=f"grid conventions to store, comma-separated (known: {', '.join(CONVENTIONS)})",
     )
     p.add_argument(
         "--up-axis",
@@ -71,7 +73,7 @@ def add_parser(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from scdata.camera import Intrinsics
-    from scdata.grids import CONVENTIONS
+    from scdata.grids import check_conventions
     from scdata.mesh import LoadOptions, MeshError
     from scdata.render.noise import NoiseConfig
     from scdata.render.pipeline import (
@@ -83,10 +85,10 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.meshes and not args.builtin:
         return die("give mesh files or folders, or --builtin")
-    convs = tuple(c.strip() for c in args.conventions.split(",") if c.strip())
-    bad = [c for c in convs if c not in CONVENTIONS]
-    if bad:
-        return die(f"--conventions: unknown {bad}; known: {', '.join(CONVENTIONS)}")
+    try:
+        convs = check_conventions(args.conventions.split(","), "--conventions")
+    except ValueError as e:
+        return die(str(e))
     try:
         sources = builtin_sources(args.objects) if args.builtin else []
         if args.meshes:

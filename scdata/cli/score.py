@@ -13,6 +13,8 @@ from scdata.cli.common import add_executor_args, die, executor_from_args
 
 
 def add_parser(subparsers: Any) -> None:
+    from scdata.grids import CONVENTIONS, DEFAULT_CONVENTIONS
+
     p = subparsers.add_parser(
         "score",
         help="score completions against a split: per-sample CSV, summary with CIs, plots",
@@ -40,12 +42,14 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument(
         "--grid-convention",
         default=None,
-        help="convention of 40^3 grid completions (varley, hyperpcr, hyperpcr_partial)",
+        choices=CONVENTIONS,
+        help="convention of 40^3 grid completions",
     )
     p.add_argument(
         "--conventions",
-        default="varley,hyperpcr",
-        help="grid conventions to score Jaccard in (default varley,hyperpcr)",
+        default=",".join(DEFAULT_CONVENTIONS),
+        help=f"grid conventions to score Jaccard in, comma-separated (default "
+        f"{','.join(DEFAULT_CONVENTIONS)}; known: {', '.join(CONVENTIONS)})",
     )
     p.add_argument(
         "--taus",

@@ -54,7 +54,7 @@ from scdata.completion import (
     Frame,
     normalization_of,
 )
-from scdata.grids import GRID_RESOLUTION, Normalization
+from scdata.grids import GRID_RESOLUTION, Normalization, check_conventions
 from scdata.metrics.voxels import binarize
 
 #: NPZ keys: the sample id's ``/`` becomes this separator (``mug/3_1_7`` -> ``mug__3_1_7``).
@@ -599,7 +599,11 @@ def open_completions(
     normalization: str | None = None,
     grid_convention: str | None = None,
 ) -> CompletionSource:
-    """Open completions (an ``.h5`` / ``.npz`` file or a directory; see the module docstring)."""
+    """Open completions (an ``.h5`` / ``.npz`` file or a directory; see the module docstring).
+
+    An unknown ``grid_convention`` is a ``ValueError`` here, before anything is read."""
+    if grid_convention is not None:
+        check_conventions([grid_convention], "grid_convention")
     return CompletionSource(
         path, frame=frame, normalization=normalization, grid_convention=grid_convention
     )

@@ -45,7 +45,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from scdata.completion import Completion, CompletionError
-from scdata.grids import Occupancy, resample_occupancy
+from scdata.grids import (
+    DEFAULT_CONVENTIONS,
+    GRID_CONVENTIONS,
+    Occupancy,
+    check_conventions,
+    resample_occupancy,
+)
 from scdata.metrics.completions import (
     CompletionSource,
     _to_camera,
@@ -112,7 +118,7 @@ class ScoreConfig:
     under which a point counts as precise in the confidence curve; ``calibration_bins``: bins of
     the reliability diagram."""
 
-    conventions: tuple[str, ...] = ("varley", "hyperpcr")
+    conventions: tuple[str, ...] = DEFAULT_CONVENTIONS
     taus: tuple[float, ...] = (0.005, 0.01, 0.02)
     fps_points: int | None = 16384
     mesh_points: int = 16384
@@ -125,6 +131,7 @@ class ScoreConfig:
     def __post_init__(self) -> None:
         if not self.conventions:
             raise ValueError("ScoreConfig: give at least one grid convention")
+        check_conventions(self.conventions, "ScoreConfig.conventions")
         if not self.taus or any(not (t > 0 and math.isfinite(t)) for t in self.taus):
             raise ValueError(f"ScoreConfig: taus must be positive distances, got {self.taus}")
         if self.fps_points is not None and self.fps_points < 1:
@@ -1035,11 +1042,7 @@ def run_record(
         "config": cfg.to_dict(),
         "completions": dict(completions_info),
         "normalization_uses_ground_truth": uses_gt_normalization(completions_info),
-        "grid_conventions": {
-            "varley": "anchored to the partial view (Varley et al. 2017)",
-            "hyperpcr": "ground-truth bounding box (Rosasco et al.; uses the ground truth)",
-            "hyperpcr_partial": "the hyperpcr rule on the partial's bounding box",
-        },
+        "grid_conventions": {c.name: c.description for c in GRID_CONVENTIONS.values()},
         "jaccard_surface": "predicted points (FPS to fps_points) voxelized vs gt_surface",
         "jaccard_filled": "filled prediction (grid / mesh completions) vs gt_filled",
         "splits": dict(splits),

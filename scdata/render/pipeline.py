@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from scdata.camera import DEFAULT_CAMERA_POSITION, Intrinsics, backproject_depth, world_from_camera
+from scdata.grids import DEFAULT_CONVENTIONS, check_conventions
 from scdata.mesh import (
     LoadedMesh,
     LoadOptions,
@@ -62,10 +63,13 @@ class RenderConfig:
     n_surface_points: int = 16384
     occupancy_resolution: int = 96
     grid_resolution: int = 40
-    conventions: tuple[str, ...] = ("varley", "hyperpcr")
+    conventions: tuple[str, ...] = DEFAULT_CONVENTIONS
     noise: NoiseConfig | None = None
     seed: int = 0
     load: LoadOptions = field(default_factory=LoadOptions)
+
+    def __post_init__(self) -> None:
+        check_conventions(self.conventions, "RenderConfig.conventions")
 
     def content_dict(self) -> dict[str, Any]:
         """The config as stored; ``renderer`` is excluded from the hash (backends agree to ~1e-6 m)."""

@@ -45,7 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from scdata.camera import OPENCV_TO_GAZEBO, Intrinsics, world_from_camera
-from scdata.grids import CONVENTIONS
+from scdata.grids import CONVENTIONS, check_conventions
 from scdata.shard import ShardContent, ViewGrids, package_versions, write_shard
 from scdata.views import PROTOCOL_STEP
 
@@ -68,6 +68,10 @@ class VarleyImportConfig:
     conventions: tuple[str, ...] = CONVENTIONS
 
     def __post_init__(self) -> None:
+        try:
+            check_conventions(self.conventions, "VarleyImportConfig.conventions")
+        except ValueError as e:
+            raise ImportError_(str(e)) from None
         if self.camera_pose_frame not in ("gazebo", "opencv"):
             raise ImportError_(
                 f"camera_pose_frame must be 'gazebo' or 'opencv', got {self.camera_pose_frame!r}"

@@ -375,19 +375,8 @@ class Split:
                 p = fixed_size(p, self.n_points, rng, f"{self.path}: {sid}")
             specs: dict[str, GridSpec | None] = {}
             for c in self.conventions:
-                o = org[c][j]
-                if not np.isfinite(o).all():
-                    specs[c] = None
-                    continue
-                ga = self._grid_attrs[c]
-                sh = [int(x) for x in ga["shape"]]
-                specs[c] = GridSpec(
-                    (float(o[0]), float(o[1]), float(o[2])),
-                    float(vox[c][j]),
-                    (sh[0], sh[1], sh[2]),
-                    c,
-                    "clip" if str(ga["out_of_bounds"]) == "clip" else "drop",
-                    str(ga.get("frame", "camera")),
+                specs[c] = GridSpec.from_columns(
+                    {**self._grid_attrs[c], "convention": c}, org[c][j], vox[c][j]
                 )
             out.append(
                 Sample(

@@ -129,7 +129,7 @@ def test_varley_grid_from_partial() -> None:
     voxel = 2.0 / 32.0  # extent / (0.8 * 40)
     center = (lo + hi) / 2
     assert spec.voxel_size == voxel and spec.convention == "varley"
-    assert spec.out_of_bounds == "drop"
+    assert spec.out_of_bounds == "drop_first"
     np.testing.assert_array_equal(spec.origin, center - voxel * np.array([20.0, 20.0, 18.0]))
     # the partial box centre sits at voxel coordinates (20, 20, 18)
     np.testing.assert_array_equal((center - np.array(spec.origin)) / voxel, [20.0, 20.0, 18.0])
@@ -138,12 +138,14 @@ def test_varley_grid_from_partial() -> None:
     # the partial spans 32 voxels along x: x indices 4 .. 36 (hi corner is on the boundary)
     idx = np.argwhere(voxelize_points(partial, spec))
     assert sorted(set(idx[:, 0].tolist())) == [4, 36]
-    # points outside [0, 40) are dropped, not clamped
+    # points outside (0, 40) are dropped, not clamped: Varley's mask drops index 0 too
     o = np.array(spec.origin)
     outside = np.array([o - 1e-3, o + 40 * voxel, o + np.array([0.5 * voxel, 0.5 * voxel, -voxel])])
     assert not voxelize_points(outside, spec).any()
-    inside = np.array([o, o + 40 * voxel - 1e-9])
-    assert np.argwhere(voxelize_points(inside, spec)).tolist() == [[0, 0, 0], [39, 39, 39]]
+    first = np.array([o, o + np.array([0.5, 5.5, 5.5]) * voxel])  # index 0 on some axis
+    assert not voxelize_points(first, spec).any()
+    inside = np.array([o + 1.0001 * voxel, o + 40 * voxel - 1e-9])
+    assert np.argwhere(voxelize_points(inside, spec)).tolist() == [[1, 1, 1], [39, 39, 39]]
 
 
 def test_hyperpcr_grid_from_ground_truth() -> None:
