@@ -28,8 +28,8 @@ def test_registry_entries() -> None:
     assert CONVENTIONS == tuple(GRID_CONVENTIONS) == ("varley", "hyperpcr", "hyperpcr_partial")
     assert set(DEFAULT_CONVENTIONS) <= set(CONVENTIONS)
     rng = np.random.default_rng(0)
-    partial = rng.uniform(-0.05, 0.05, (200, 3)) + [0, 0, 1.0]
-    gt = rng.uniform(-0.08, 0.08, (300, 3)) + [0, 0, 1.0]
+    partial = rng.uniform(-0.05, 0.05, (200, 3)) + np.array([0, 0, 1.0])
+    gt = rng.uniform(-0.08, 0.08, (300, 3)) + np.array([0, 0, 1.0])
     for name, c in GRID_CONVENTIONS.items():
         assert c.name == name and c.description and c.reproduces
         assert "\n" not in c.description
