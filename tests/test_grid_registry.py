@@ -105,7 +105,9 @@ def test_columns_round_trip_and_nan_rows(tmp_path: Path) -> None:
             g.create_dataset(k, data=v)
     with h5py.File(tmp_path / "g.h5", "r") as f:
         g = f["grids/varley"]
-        back = [GridSpec.from_columns(g.attrs, g["origin"][i], g["voxel_size"][i]) for i in range(3)]
+        back = [
+            GridSpec.from_columns(g.attrs, g["origin"][i], g["voxel_size"][i]) for i in range(3)
+        ]
     assert back == [a, None, b]
     # all rows empty: the registry's rule is recorded
     attrs0, _ = GridSpec.to_columns([None], "hyperpcr")
