@@ -23,7 +23,15 @@ def add_parser(subparsers: Any) -> None:
         "--list",
         dest="list_file",
         default=None,
-        help="split list: USN-style YAML of object names or the four-key JSON",
+        help="split list: USN's YAML (names or its built split), the four-key JSON, or a "
+        "folder of Varley's per-split view text files",
+    )
+    p.add_argument(
+        "--as-published",
+        action="store_true",
+        help="keep the list exactly as published, defects included (names listed twice, "
+        "objects in train and holdout, an inverted view ratio); every defect is recorded in "
+        "manifest.json, scdata info and the header of every score summary and report",
     )
     p.add_argument(
         "--holdout-fraction",
@@ -74,6 +82,7 @@ def run(args: argparse.Namespace) -> int:
             n_val_objects=args.val_objects,
             apply_varley_filter=args.apply_varley_filter,
             allow_duplicates=args.allow_duplicates,
+            as_published=args.as_published,
         )
         convs = args.conventions.split(",") if args.conventions else None
         manifest = make_splits(args.shards, args.out, cfg, args.list_file, convs)
@@ -86,4 +95,6 @@ def run(args: argparse.Namespace) -> int:
     for s, meta in m["splits"].items():
         print(f"{s:15s} {meta['n_samples']:8d} samples  {meta['n_objects']:5d} objects")
     print(f"excluded: {len(m['excluded'])}; manifest: {manifest}")
+    for d in m.get("defects", []):
+        print(f"kept as published: {d['message']}")
     return 0

@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from scdata.shard import sample_id
+from scdata.splits.defects import AS_PUBLISHED_FLAG
 
 SPLITS = ("train_views", "holdout_views", "holdout_models", "val")
 #: Splits whose objects are used for training (a training split).
@@ -64,6 +65,10 @@ class SplitConfig:
     apply_varley_filter: bool = False
     #: Accept two object names with the same mesh content hash (otherwise refused).
     allow_duplicates: bool = False
+    #: Keep a published list exactly, defects included (names listed twice, objects in train
+    #: and holdout, an inverted view ratio), recording each (:mod:`scdata.splits.defects`);
+    #: validation objects then come only from the list. Off: such a list is refused.
+    as_published: bool = False
 
     def __post_init__(self) -> None:
         for name in ("holdout_fraction", "train_view_fraction"):
@@ -89,6 +94,13 @@ class SplitLists:
     objects: dict[str, list[str]] = field(default_factory=dict)
     samples: dict[str, list[str]] = field(default_factory=dict)
     source: str = ""
+    #: ``duplicates[split][entry]``: times an entry was listed in one split (> 1; the lists
+    #: above hold it once). Non-empty only when read with ``as_published``.
+    duplicates: dict[str, dict[str, int]] = field(default_factory=dict)
+    #: Read to be kept as published (duplicates recorded, not refused).
+    as_published: bool = False
+    #: What else the file said (e.g. USN's ``patch_size``), recorded in the manifest.
+    meta: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
@@ -98,11 +110,14 @@ class Assignment:
     samples: dict[str, list[str]]
     #: sample id -> reason it is in no split.
     excluded: dict[str, str]
-    #: object name -> role: "train", "holdout", "val", or "excluded".
+    #: object name -> role: "train", "holdout", "val", "excluded", or (a leak kept as
+    #: published) "train+holdout".
     roles: dict[str, str]
     config: SplitConfig
     duplicates: list[list[str]] = field(default_factory=list)
     list_source: str = ""
+    #: Defects of the list kept with ``as_published`` (:class:`scdata.splits.defects.Defect`).
+    defects: list[Any] = field(default_factory=list)
 
     def objects(self, split: str) -> list[str]:
         seen: dict[str, None] = {}
@@ -201,16 +216,34 @@ def assign(
     samples: dict[str, list[str]] = {s: [] for s in SPLITS}
     roles: dict[str, str] = {}
     lists = lists or SplitLists()
-    _check_lists(lists, info)
+    as_pub = cfg.as_published
+    if as_pub and not (lists.objects or lists.samples):
+        raise SplitError("as_published keeps a published list as it is: give the list file")
+    if lists.duplicates and not as_pub:
+        raise SplitError(
+            f"{lists.source or 'the list'} names entries more than once in one split; pass "
+            f"{AS_PUBLISHED_FLAG} to as_pub it as published"
+        )
+    _check_lists(lists, info, as_pub)
 
     if lists.samples:
         _assign_from_samples(lists, info, usable, samples, roles, excluded)
     else:
-        _assign_from_objects(lists, cfg, info, usable, samples, roles, excluded)
+        _assign_from_objects(lists, cfg, info, usable, samples, roles, excluded, as_pub)
 
-    a = Assignment(samples, excluded, roles, cfg, dups, lists.source)
-    check_assignment(a, objects)
-    empty = [s for s in SPLITS if not samples[s]]
+    defects = []
+    if as_pub:
+        from scdata.splits.defects import assignment_defects
+
+        defects = assignment_defects(
+            samples,
+            lists.duplicates,
+            ratio_from_list=True,
+            no_validation=not samples["val"],
+        )
+    a = Assignment(samples, excluded, roles, cfg, dups, lists.source, defects)
+    check_assignment(a, objects, allow_leaks=as_pub)
+    empty = [s for s in SPLITS if not samples[s] and not (as_pub and s == "val")]
     if empty:
         raise SplitError(
             f"empty split(s): {', '.join(empty)} ({len(objects)} objects, "
@@ -219,7 +252,7 @@ def assign(
     return a
 
 
-def _check_lists(lists: SplitLists, info: dict[str, ObjectInfo]) -> None:
+def _check_lists(lists: SplitLists, info: dict[str, ObjectInfo], keep: bool = False) -> None:
     where = f" in {lists.source}" if lists.source else ""
     unknown_splits = (set(lists.objects) | set(lists.samples)) - set(SPLITS)
     if unknown_splits:
@@ -247,11 +280,14 @@ def _check_lists(lists: SplitLists, info: dict[str, ObjectInfo]) -> None:
     seen = {}
     for split, ss in lists.samples.items():
         for s in ss:
-            if s in seen:
+            if s in seen and seen[s] != split:
                 overlap.add(f"{s} ({seen[s]} and {split})")
             seen[s] = split
-    if overlap:
-        raise SplitError(f"name(s){where} listed in two splits: {_list_names(overlap)}")
+    if overlap and not keep:
+        raise SplitError(
+            f"name(s){where} listed in two splits: {_list_names(overlap)}; pass "
+            f"{AS_PUBLISHED_FLAG} to keep the list as published and record the leak"
+        )
 
 
 def _assign_from_objects(
@@ -262,6 +298,7 @@ def _assign_from_objects(
     samples: dict[str, list[str]],
     roles: dict[str, str],
     excluded: dict[str, str],
+    keep: bool = False,
 ) -> None:
     lo = lists.objects
     listed_train = set(lo.get("train_views", [])) | set(lo.get("holdout_views", []))
@@ -281,12 +318,20 @@ def _assign_from_objects(
         train_pool = [n for n in all_names if n not in holdout]
     if "val" in lo:
         val = set(lo["val"])
+    elif keep:  # as published: no validation objects the list does not name
+        val = set()
     else:
         val = set(ranked(train_pool, cfg.seed, "val")[: cfg.n_val_objects])
     for n in sorted(info):
         if roles.get(n) == "excluded":
             continue
-        if n in holdout:
+        if keep and n in holdout and n in listed_train:  # a leak kept as published
+            roles[n] = "train+holdout"
+            samples["holdout_models"] += [sample_id(n, v) for v in usable[n]]
+            tr, ho = split_views(usable[n], cfg.train_view_fraction, object_rng(cfg.seed, n))
+            samples["train_views"] += [sample_id(n, v) for v in tr]
+            samples["holdout_views"] += [sample_id(n, v) for v in ho]
+        elif n in holdout:
             roles[n] = "holdout"
             samples["holdout_models"] += [sample_id(n, v) for v in usable[n]]
         elif n in val:
@@ -307,17 +352,20 @@ def _assign_from_samples(
     roles: dict[str, str],
     excluded: dict[str, str],
 ) -> None:
-    # Object-name entries (for splits given by names) are expanded to all their views.
-    listed: dict[str, str] = {}
+    # Object-name entries (for splits given by names) are expanded to all their views. A
+    # sample may be listed in several splits only when kept as published (checked before).
+    listed: dict[str, list[str]] = {}
     for split, ns in lists.objects.items():
         for n in ns:
             for v in info[n].view_ids:
-                listed[sample_id(n, v)] = split
+                listed.setdefault(sample_id(n, v), []).append(split)
     for split, ss in lists.samples.items():
         for s in ss:
-            if s in listed:
-                raise SplitError(f"sample {s} is listed in {listed[s]} and {split}")
-            listed[s] = split
+            if split in listed.get(s, []):
+                continue
+            if s in listed and not lists.as_published:
+                raise SplitError(f"sample {s} is listed in {listed[s][0]} and {split}")
+            listed.setdefault(s, []).append(split)
     for n in sorted(info):
         ok = set(usable[n])
         obj_splits: set[str] = set()
@@ -329,25 +377,35 @@ def _assign_from_samples(
             if where is None:
                 excluded[sid] = "not_in_list_file"
             elif v in ok:
-                samples[where].append(sid)
-                obj_splits.add(where)
-        roles[n] = (
-            "holdout"
-            if "holdout_models" in obj_splits
-            else "val"
-            if "val" in obj_splits
-            else "train"
-            if obj_splits
-            else "excluded"
-        )
+                for w in where:
+                    samples[w].append(sid)
+                    obj_splits.add(w)
+        train_side = obj_splits & {"train_views", "holdout_views"}
+        if "holdout_models" in obj_splits and train_side:
+            roles[n] = "train+holdout"
+        else:
+            roles[n] = (
+                "holdout"
+                if "holdout_models" in obj_splits
+                else "val"
+                if "val" in obj_splits
+                else "train"
+                if obj_splits
+                else "excluded"
+            )
 
 
-def check_assignment(a: Assignment, objects: Sequence[ObjectInfo]) -> None:
+def check_assignment(
+    a: Assignment, objects: Sequence[ObjectInfo], allow_leaks: bool = False
+) -> None:
     """Re-check the guarantees on a finished assignment; raises :class:`SplitError` naming the culprits.
 
     * no object both in a training split and in ``holdout_models``;
     * ``val`` objects in no other split (so disjoint from every test split);
     * every view of every object in exactly one split or in ``excluded``.
+
+    ``allow_leaks`` (a published list kept as published): objects and samples on both sides
+    are allowed (they are recorded as defects instead); the coverage checks still hold.
     """
     obj_splits: dict[str, set[str]] = {}
     where: dict[str, str] = {}
@@ -358,14 +416,14 @@ def check_assignment(a: Assignment, objects: Sequence[ObjectInfo]) -> None:
                 twice.append(f"{sid} ({where[sid]} and {split})")
             where[sid] = split
             obj_splits.setdefault(sid.rpartition("/")[0], set()).add(split)
-    if twice:
+    if twice and not allow_leaks:
         raise SplitError(f"samples in two splits: {_list_names(twice)}")
     leak = [
         n for n, s in obj_splits.items() if "holdout_models" in s and (s & {"train_views", "val"})
     ]
     leak += [n for n, s in obj_splits.items() if "val" in s and s - {"val"} and n not in set(leak)]
     leak += [n for n, s in obj_splits.items() if "holdout_models" in s and "holdout_views" in s]
-    if leak:
+    if leak and not allow_leaks:
         details = [f"{n} in {sorted(obj_splits[n])}" for n in sorted(set(leak))]
         raise SplitError(
             "object(s) on both sides of a split (training/validation vs holdout models, or "

@@ -97,6 +97,8 @@ def info(path: str | os.PathLike[str]) -> dict[str, Any]:
             "splits": splits,
             "excluded": dict(reasons),
             "duplicates": m.get("duplicates", []),
+            "as_published": bool(m.get("as_published", False)),
+            "defects": list(m.get("defects", [])),
             "n_objects": len(m.get("shards", {})),
             "versions": m.get("versions", {}),
         }
@@ -112,8 +114,13 @@ def _split_file_info(p: Path) -> dict[str, Any]:
             vp = np.asarray(f["samples/flags/varley_pass"][()], bool)
             flags["varley_pass"] = int(vp.sum())
         n_views = int(f["samples/ids"].shape[0]) if "samples/ids" in f else 0
+        try:
+            defects = json.loads(a.get("defects", "[]"))
+        except ValueError:
+            defects = [{"kind": "?", "message": "unreadable 'defects' attribute", "names": []}]
         return {
             "split": str(a.get("split", "")),
+            "defects": defects,
             "schema_version": int(a.get("schema_version", -1)),
             "n_samples": int(a.get("n_samples", n_views)),
             "n_objects": int(a.get("n_objects", 0)),
@@ -194,11 +201,13 @@ def format_info(d: dict[str, Any]) -> str:
         )
         if d.get("duplicates"):
             lines.append(f"  duplicate meshes allowed: {d['duplicates']}")
+        lines += _defect_lines(d.get("defects", []))
     elif d["kind"] == "split_file":
         lines.append(
             f"  split {d['split']}, schema {d['schema_version']}: {d['n_samples']} samples, "
             f"{d['n_objects']} objects, {d['n_points']} points, {mb(d['bytes'])}"
         )
+        lines += _defect_lines(d.get("defects", []))
         lines.append(f"  conventions: {', '.join(d['conventions'])}; flags: {d['flags']}")
     else:
         lines.append(
@@ -210,6 +219,14 @@ def format_info(d: dict[str, Any]) -> str:
         for b in d["unreadable"]:
             lines.append(f"  UNREADABLE: {b}")
     return "\n".join(lines)
+
+
+def _defect_lines(defects: list[dict[str, Any]]) -> list[str]:
+    if not defects:
+        return []
+    return ["  kept as published (--as-published), with these defects:"] + [
+        f"    - {x.get('kind')}: {x.get('message')}" for x in defects
+    ]
 
 
 # ---------------------------------------------------------------------------------------------

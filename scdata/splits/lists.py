@@ -23,11 +23,31 @@ name (no ``/``). When every entry of the file is an object name, the file assign
 like the YAML does (objects under either training key are training objects whose views are split
 by the seed). When any entry is a sample id, the file is exact: an object name stands for all
 its views in the split it is listed under, and views listed nowhere are excluded
-(``not_in_list_file``).
+(``not_in_list_file``). An entry may also be a ``[partial path, ground-truth path]`` pair (the
+seed's JSON, e.g. ``training_data/grasp_database/<object>/pointclouds/_0_0_0_``): the partial
+path names the sample.
+
+**USN's built YAML.** USN's ``build_dataset.py`` writes its split with ``yaml.dump`` of a dict
+holding ``train_model_names``, ``holdout_model_names``, ``patch_size`` and the three per-view
+keys of the JSON above, each view an ``!!python/tuple`` of ``(x.pcd path, y.pcd path)``. It is
+read with a safe loader that accepts that one tag and nothing else (never a full loader); the
+per-view keys make it exact like a JSON of sample ids; the name lists are checked for
+duplicates; ``patch_size`` is recorded.
+
+**Varley's per-split view text files.** A folder holding ``train_models_train_views.txt``,
+``train_models_holdout_views.txt``, ``holdout_models_holdout_views.txt`` (and optionally
+``valid_models_valid_views.txt``; scdata's split names ``train_views.txt`` ... are accepted
+too), one entry per line as in the JSON; blank lines and ``#`` comments are skipped.
+
+**Defects.** A published list may name something twice in one split or put an object in both
+train and holdout (the real USN list does both). By default that is an error naming
+``--as-published``; ``as_published=True`` keeps the list and the readers record what they saw
+(:attr:`SplitLists.duplicates`) so the defects reach the manifest (:mod:`scdata.splits.defects`).
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import re
@@ -36,6 +56,7 @@ from pathlib import Path
 from typing import Any
 
 from scdata.splits.assign import SPLITS, Assignment, SplitError, SplitLists
+from scdata.splits.defects import AS_PUBLISHED_FLAG
 
 #: JSON key -> scdata split name.
 JSON_KEYS = {
@@ -51,26 +72,110 @@ YAML_KEYS = {
     "holdout_model_names": "holdout_models",
     "valid_model_names": "val",
 }
+#: USN's built split YAML: its keys besides the per-view JSON_KEYS.
+BUILT_YAML_KEYS = ("train_model_names", "holdout_model_names", "patch_size")
+#: Varley's per-split text files (stems), by scdata split name.
+TEXT_STEMS = {v: k for k, v in JSON_KEYS.items()}
+#: Largest list file read (a published list is well under a megabyte; USN's built YAML of
+#: 441,408 views is ~100 MB).
+MAX_LIST_BYTES = 512 << 20
 _ORIGINAL_FILE = re.compile(r"(?:^|/)([^/]+)/pointclouds/_(\d+)_(\d+)_(\d+)_[^/]*$")
 
 
-def read_list_file(path: str | os.PathLike[str]) -> SplitLists:
-    """Read a YAML or JSON split list (chosen by the suffix; ``.yml``/``.yaml`` or ``.json``)."""
+def read_list_file(path: str | os.PathLike[str], as_published: bool = False) -> SplitLists:
+    """Read a split list: YAML (``.yml``/``.yaml``: USN's list or USN's built split), JSON, or a
+    folder of Varley's per-split text files. ``as_published``: keep duplicates (recorded in
+    :attr:`SplitLists.duplicates`) instead of refusing them."""
     p = Path(path)
+    if p.is_dir():
+        return read_text_lists(p, as_published)
     if not p.is_file():
         raise SplitError(f"{p}: no such list file")
+    if p.stat().st_size > MAX_LIST_BYTES:
+        raise SplitError(
+            f"{p}: {p.stat().st_size} bytes, more than a list file may be ({MAX_LIST_BYTES})"
+        )
     text = p.read_text(encoding="utf-8")
     is_yaml = p.suffix.lower() in (".yml", ".yaml")
     try:
         if is_yaml:
             import yaml
 
-            data = yaml.safe_load(text)
+            data = yaml.load(text, Loader=published_yaml_loader())  # a SafeLoader subclass
         else:
             data = json.loads(text)
     except Exception as e:  # yaml.YAMLError / json.JSONDecodeError
         raise SplitError(f"{p}: cannot parse list file ({e})") from None
-    return parse_yaml_lists(data, str(p)) if is_yaml else parse_json_lists(data, str(p))
+    if is_yaml:
+        return parse_yaml_lists(data, str(p), as_published)
+    return parse_json_lists(data, str(p), as_published)
+
+
+@functools.lru_cache(maxsize=1)
+def published_yaml_loader() -> type:
+    """``yaml.SafeLoader`` plus the one tag USN's built split uses, ``!!python/tuple`` (read as
+    a tuple of safe values). Every other Python tag stays refused: this is not a full loader."""
+    import yaml
+
+    class PublishedListLoader(yaml.SafeLoader):
+        pass
+
+    def tuple_of(loader: yaml.SafeLoader, node: yaml.Node) -> tuple[Any, ...]:
+        if not isinstance(node, yaml.SequenceNode):
+            raise yaml.constructor.ConstructorError(
+                None, None, "!!python/tuple must tag a sequence", node.start_mark
+            )
+        return tuple(loader.construct_sequence(node, deep=True))
+
+    PublishedListLoader.add_constructor("tag:yaml.org,2002:python/tuple", tuple_of)
+    return PublishedListLoader
+
+
+def read_text_lists(folder: str | os.PathLike[str], as_published: bool = False) -> SplitLists:
+    """Varley's per-split view text files in ``folder`` (see the module docstring)."""
+    d = Path(folder)
+    doc: dict[str, list[str]] = {}
+    for split, stem in TEXT_STEMS.items():
+        for name in (f"{stem}.txt", f"{split}.txt"):
+            f = d / name
+            if not f.is_file():
+                continue
+            if stem in doc:
+                raise SplitError(f"{d}: both {stem}.txt and {split}.txt name split {split}")
+            if f.stat().st_size > MAX_LIST_BYTES:
+                raise SplitError(f"{f}: larger than a list file may be ({MAX_LIST_BYTES} bytes)")
+            lines = f.read_text(encoding="utf-8").splitlines()
+            doc[stem] = [
+                ln.strip() for ln in lines if ln.strip() and not ln.lstrip().startswith("#")
+            ]
+    if not doc:
+        raise SplitError(
+            f"{d}: no split list files (expected {', '.join(f'{s}.txt' for s in JSON_KEYS)})"
+        )
+    return parse_json_lists(doc, str(d), as_published)
+
+
+def _refuse_duplicates(dups: dict[str, dict[str, int]], source: str, what: str) -> None:
+    items = [f"{n} ({s})" for s, d in dups.items() for n in d]
+    if items:
+        raise SplitError(
+            f"{source}: {what} listed more than once in one split: {', '.join(items)}; pass "
+            f"{AS_PUBLISHED_FLAG} to keep the list as published and record its defects"
+        )
+
+
+def _dedupe(d: dict[str, list[str]], dups: dict[str, dict[str, int]]) -> dict[str, list[str]]:
+    """Each split's entries once (first occurrence kept); counts of the repeated ones into ``dups``."""
+    out: dict[str, list[str]] = {}
+    for split, xs in d.items():
+        counts: dict[str, int] = {}
+        for x in xs:
+            counts[x] = counts.get(x, 0) + 1
+        for x, k in counts.items():
+            if k > 1:
+                dups.setdefault(split, {})[x] = k
+        out[split] = list(counts)
+    return out
 
 
 def _str_list(v: Any, where: str) -> list[str]:
@@ -81,10 +186,34 @@ def _str_list(v: Any, where: str) -> list[str]:
     return list(v)
 
 
-def parse_yaml_lists(data: Any, source: str = "") -> SplitLists:
-    """Object names per split from a USN-style YAML document (already parsed)."""
+def _entry_list(v: Any, where: str) -> list[str]:
+    """A list of entries, each a string or a ``[partial path, ground-truth path]`` pair (list or
+    tuple of strings); a pair stands for the sample its first (partial) path names."""
+    if v is None:
+        return []
+    if not isinstance(v, list):
+        raise SplitError(f"{where}: expected a list of names, paths or [partial, truth] pairs")
+    out: list[str] = []
+    for i, x in enumerate(v):
+        if isinstance(x, str):
+            out.append(x)
+        elif isinstance(x, (list, tuple)) and len(x) == 2 and all(isinstance(y, str) for y in x):
+            out.append(x[0])
+        else:
+            raise SplitError(
+                f"{where}[{i}]: expected a name, a path or a [partial path, ground-truth path] "
+                f"pair, got {type(x).__name__}"
+            )
+    return out
+
+
+def parse_yaml_lists(data: Any, source: str = "", as_published: bool = False) -> SplitLists:
+    """Object names per split from a USN-style YAML document (already parsed); USN's built
+    split (per-view keys) goes to :func:`parse_built_yaml`."""
     if not isinstance(data, Mapping):
         raise SplitError(f"{source}: expected a mapping at the top level of the YAML")
+    if any(k in JSON_KEYS or k == "patch_size" for k in data):
+        return parse_built_yaml(data, source, as_published)
     out: dict[str, list[str]] = {}
 
     def add(split: str, names: list[str]) -> None:
@@ -114,14 +243,58 @@ def parse_yaml_lists(data: Any, source: str = "") -> SplitLists:
             )
     if not used:
         raise SplitError(f"{source}: the YAML names no objects")
-    dup = _duplicates_within(out)
-    if dup:
-        raise SplitError(f"{source}: names listed more than once in one split: {', '.join(dup)}")
-    return SplitLists(objects=out, source=source)
+    dups: dict[str, dict[str, int]] = {}
+    objects = _dedupe(out, dups)
+    if not as_published:
+        _refuse_duplicates(dups, source, "names")
+    return SplitLists(objects=objects, source=source, duplicates=dups, as_published=as_published)
 
 
-def parse_json_lists(data: Any, source: str = "") -> SplitLists:
-    """Sample ids / object names per split from the four-key JSON (already parsed)."""
+def parse_built_yaml(
+    data: Mapping[str, Any], source: str = "", as_published: bool = False
+) -> SplitLists:
+    """USN's built split YAML (already parsed with :func:`published_yaml_loader`): exact views
+    from the per-view keys; ``train_model_names`` / ``holdout_model_names`` checked for
+    duplicates; ``patch_size`` (the grid size, 40) recorded in :attr:`SplitLists.meta`."""
+    unknown = [k for k in data if k not in JSON_KEYS and k not in BUILT_YAML_KEYS]
+    if unknown:
+        raise SplitError(
+            f"{source}: unknown key(s) {', '.join(map(str, unknown))} in a built split YAML; "
+            f"expected {', '.join([*BUILT_YAML_KEYS, *JSON_KEYS])}"
+        )
+    meta: dict[str, Any] = {"format": "usn-built-yaml"}
+    if "patch_size" in data:
+        ps = data["patch_size"]
+        if not isinstance(ps, int) or isinstance(ps, bool) or not 0 < ps <= 1024:
+            raise SplitError(f"{source}: patch_size must be a positive integer, got {ps!r}")
+        meta["patch_size"] = ps
+    names: dict[str, list[str]] = {}
+    for key in ("train_model_names", "holdout_model_names"):
+        if key in data:
+            names[YAML_KEYS[key]] = _str_list(data[key], f"{source}: {key}")
+    view_doc = {k: v for k, v in data.items() if k in JSON_KEYS}
+    if not view_doc:
+        raise SplitError(
+            f"{source}: a built split YAML without per-view keys ({', '.join(JSON_KEYS)})"
+        )
+    out = parse_json_lists(view_doc, source, as_published=True)
+    name_dups: dict[str, dict[str, int]] = {}
+    _dedupe(names, name_dups)
+    meta["model_names"] = {s: sorted(set(v)) for s, v in names.items()}
+    dups = {**name_dups}
+    for s, d in out.duplicates.items():
+        dups.setdefault(s, {}).update(d)
+    if not as_published:
+        _refuse_duplicates(dups, source, "names or views")
+    out.duplicates = dups
+    out.as_published = as_published
+    out.meta = meta
+    return out
+
+
+def parse_json_lists(data: Any, source: str = "", as_published: bool = False) -> SplitLists:
+    """Sample ids / object names per split from the four-key JSON (already parsed); entries
+    may be names, sample ids, original file paths or ``[partial, ground truth]`` path pairs."""
     if not isinstance(data, Mapping):
         raise SplitError(f"{source}: expected a JSON object with keys {', '.join(JSON_KEYS)}")
     unknown = [k for k in data if k not in JSON_KEYS]
@@ -135,16 +308,20 @@ def parse_json_lists(data: Any, source: str = "") -> SplitLists:
     samples: dict[str, list[str]] = {}
     for key, value in data.items():
         split = JSON_KEYS[key]
-        for entry in _str_list(value, f"{source}: {key}"):
+        for entry in _entry_list(value, f"{source}: {key}"):
             sid = normalize_entry(entry)
             if "/" in sid:
                 samples.setdefault(split, []).append(sid)
             else:
                 objects.setdefault(split, []).append(sid)
-    dup = _duplicates_within(objects) + _duplicates_within(samples)
-    if dup:
-        raise SplitError(f"{source}: entries listed more than once in one split: {', '.join(dup)}")
-    return SplitLists(objects=objects, samples=samples, source=source)
+    dups: dict[str, dict[str, int]] = {}
+    objects = _dedupe(objects, dups)
+    samples = _dedupe(samples, dups)
+    if not as_published:
+        _refuse_duplicates(dups, source, "entries")
+    return SplitLists(
+        objects=objects, samples=samples, source=source, duplicates=dups, as_published=as_published
+    )
 
 
 def normalize_entry(entry: str) -> str:
@@ -154,17 +331,6 @@ def normalize_entry(entry: str) -> str:
     if m:
         return f"{m.group(1)}/{m.group(2)}_{m.group(3)}_{m.group(4)}"
     return e
-
-
-def _duplicates_within(d: dict[str, list[str]]) -> list[str]:
-    out: list[str] = []
-    for split, xs in d.items():
-        seen: set[str] = set()
-        for x in xs:
-            if x in seen:
-                out.append(f"{x} ({split})")
-            seen.add(x)
-    return out
 
 
 def assignment_to_json(a: Assignment) -> dict[str, list[str]]:
@@ -197,14 +363,14 @@ def assignment_to_yaml_dict(
         "val": "valid_model_names",
     }
     for name in sorted(a.roles):
-        role = a.roles[name]
-        if role not in role_key:
-            continue
-        g = out.setdefault(
-            _group_key(src.get(name, "")),
-            {"train_model_names": [], "holdout_model_names": [], "valid_model_names": []},
-        )
-        g[role_key[role]].append(name)
+        for role in a.roles[name].split("+"):  # "train+holdout": a leak kept as published
+            if role not in role_key:
+                continue
+            g = out.setdefault(
+                _group_key(src.get(name, "")),
+                {"train_model_names": [], "holdout_model_names": [], "valid_model_names": []},
+            )
+            g[role_key[role]].append(name)
     return out
 
 

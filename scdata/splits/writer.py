@@ -78,6 +78,13 @@ _FILTERS: dict[str, dict[str, Any]] = {
     "grids": {"compression": "gzip", "compression_opts": 1},
 }
 _STR = h5py.string_dtype()
+#: Dtypes of the shard's per-view flags (ShardContent), for the datasets of an empty split.
+_EMPTY_FLAG_DTYPES: dict[str, Any] = {
+    "varley_pass": np.bool_,
+    "partial_voxels": np.int32,
+    "partial_in_gt": np.float32,
+}
+_PACKED_GRID_BYTES = (40**3 + 7) // 8
 
 
 def split_filename(split: str) -> str:
@@ -392,6 +399,18 @@ def write_split_file(
                 f"{path}: blocks gave {(i0, p0, g0, m + 1)} (samples, points, gt points, "
                 f"objects), expected {(N, P, S, M)}"
             )
+        if N == 0:  # an empty split (val of a list kept as published): same datasets, 0 rows
+            for fl in flags:
+                if fl not in d_flags:
+                    mk(f"samples/flags/{fl}", (0,), _EMPTY_FLAG_DTYPES.get(fl, np.float32), sc)
+            for conv in conventions:
+                for kind in GRID_KINDS:
+                    if (conv, kind) not in d_grid:
+                        mk(f"grids/{conv}/{kind}", (0, _PACKED_GRID_BYTES), np.uint8, GRID_CHUNK)
+                if conv not in d_org:
+                    mk(f"grids/{conv}/origin", (0, 3), np.float64, sc)
+                    mk(f"grids/{conv}/voxel_size", (0,), np.float64, sc)
+                    f[f"grids/{conv}"].attrs["convention"] = conv
         d_off[N] = p0
         o_start[...] = starts
         o_goff[...] = goffs
@@ -414,12 +433,17 @@ def write_splits(
     hash_shards: bool = True,
     list_file: str | os.PathLike[str] | None = None,
     extra_config: Mapping[str, Any] | None = None,
+    file_attrs: Mapping[str, str] | None = None,
+    list_meta: Mapping[str, Any] | None = None,
 ) -> Path:
     """Write the four split files, ``split.json`` / ``split.yaml`` and ``manifest.json`` into
     ``out_dir``; returns the manifest's path. Nothing is renamed into place unless everything
     was written; on error the temporary files are removed.
 
     ``conventions``: grid conventions to copy (default: those every shard has).
+    ``file_attrs``: extra string attributes for every split file and the manifest (a recipe
+    build records its hash so). ``list_meta``: what the list file said besides membership.
+    The assignment's defects (a list kept as published) go into every file's ``defects``.
     Raises :class:`~scdata.locking.LockError` when another run is writing into ``out_dir``, and
     :class:`SplitError` naming the folder for an unwritable folder or a full disk.
     """
@@ -445,6 +469,8 @@ def write_splits(
                 hash_shards=hash_shards,
                 list_file=list_file,
                 extra_config=extra_config,
+                file_attrs=file_attrs,
+                list_meta=list_meta,
             )
         except LockError:
             raise
@@ -468,7 +494,10 @@ def _write_splits_locked(
     hash_shards: bool,
     list_file: str | os.PathLike[str] | None,
     extra_config: Mapping[str, Any] | None,
+    file_attrs: Mapping[str, str] | None = None,
+    list_meta: Mapping[str, Any] | None = None,
 ) -> Path:
+    from scdata.splits.defects import to_json as defects_json
     from scdata.splits.lists import assignment_to_json, assignment_to_yaml_dict
 
     by_name = {e.info.name: e for e in shards}
@@ -503,7 +532,11 @@ def _write_splits_locked(
                 sizes,
                 convs,
                 flags,
-                {"config": json.dumps(assignment.config.to_dict(), sort_keys=True)},
+                {
+                    "config": json.dumps(assignment.config.to_dict(), sort_keys=True),
+                    "defects": defects_json(assignment.defects),
+                    **dict(file_attrs or {}),
+                },
             )
             split_meta[split] = {
                 "file": final.name,
@@ -555,6 +588,10 @@ def _write_splits_locked(
             "splits": split_meta,
             "lists": lists,
             "duplicates": assignment.duplicates,
+            "as_published": assignment.config.as_published,
+            "defects": [d.to_dict() for d in assignment.defects],
+            "list_meta": dict(list_meta or {}),
+            **dict(file_attrs or {}),
             "excluded": dict(sorted(assignment.excluded.items())),
         }
         mfinal = out / MANIFEST_NAME
@@ -613,17 +650,19 @@ def make_splits(
     config: Any = None,
     list_file: str | os.PathLike[str] | None = None,
     conventions: Sequence[str] | None = None,
+    file_attrs: Mapping[str, str] | None = None,
 ) -> Path:
     """Scan shards, assign (from ``config`` and an optional list file) and write the splits.
 
-    The one call behind ``scdata split``; returns the manifest path.
+    The one call behind ``scdata split``; returns the manifest path. With
+    ``config.as_published`` the list is kept as published and its defects recorded.
     """
     from scdata.splits.assign import SplitConfig, assign
     from scdata.splits.lists import read_list_file
 
     cfg = config if config is not None else SplitConfig()
     entries = scan_shards(shards_path)
-    lists = read_list_file(list_file) if list_file is not None else None
+    lists = read_list_file(list_file, cfg.as_published) if list_file is not None else None
     a = assign([e.info for e in entries], cfg, lists)
     return write_splits(
         a,
@@ -632,4 +671,6 @@ def make_splits(
         conventions=conventions,
         list_file=list_file,
         extra_config={"shards": str(shards_path)},
+        file_attrs=file_attrs,
+        list_meta=lists.meta if lists is not None else None,
     )
