@@ -215,7 +215,9 @@ def test_split_cli_as_published(
     assert main(["split", str(shards), "--out", str(tmp_path / "x"), "--list", str(lst)]) == 1
     assert "--as-published" in capsys.readouterr().err
     out = tmp_path / "y"
-    assert main(["split", str(shards), "--out", str(out), "--list", str(lst), "--as-published"]) == 0
+    assert (
+        main(["split", str(shards), "--out", str(out), "--list", str(lst), "--as-published"]) == 0
+    )
     assert "leaks 1 object(s) between train and holdout_models: b" in capsys.readouterr().out
     assert main(["info", str(out)]) == 0
     assert "leaks 1 object(s)" in capsys.readouterr().out
