@@ -11,9 +11,12 @@ a killed worker can simply run again (Dask does so by itself).
 from __future__ import annotations
 
 import contextlib
+import os
+import sys
+import threading
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any, Generic, TypeVar
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -94,8 +97,16 @@ def parallel_map(
     if not s.uses_dask:
         from joblib import Parallel, delayed
 
-        yield from Parallel(n_jobs=s.jobs, return_as="generator_unordered")(
-            delayed(fn)(it) for it in todo
+        jobs = capped_jobs(s.jobs)
+        if jobs < s.jobs:
+            print(
+                f"scdata: -j {s.jobs} capped to {jobs} ({MAX_JOBS_PER_CPU} x {os.cpu_count()} CPUs; "
+                "set SCDATA_MAX_JOBS to allow more)",
+                file=sys.stderr,
+            )
+        guarded = DiesWithParent(fn, os.getpid())
+        yield from Parallel(n_jobs=jobs, return_as="generator_unordered")(
+            delayed(guarded)(it) for it in todo
         )
         return
     from distributed import as_completed
@@ -104,3 +115,70 @@ def parallel_map(
         futures = client.map(fn, todo, pure=False, retries=retries)
         for fut in as_completed(futures):
             yield fut.result()
+
+
+#: ``-j`` above this many processes per CPU only thrashes memory; SCDATA_MAX_JOBS overrides.
+MAX_JOBS_PER_CPU = 4
+
+
+def max_jobs() -> int:
+    """The most local worker processes a run starts: ``MAX_JOBS_PER_CPU`` x CPUs, or
+    ``$SCDATA_MAX_JOBS``."""
+    env = os.environ.get("SCDATA_MAX_JOBS", "").strip()
+    if env.isdigit() and int(env) > 0:
+        return int(env)
+    return MAX_JOBS_PER_CPU * (os.cpu_count() or 1)
+
+
+def capped_jobs(jobs: int) -> int:
+    return max(1, min(int(jobs), max_jobs()))
+
+
+class DiesWithParent(Generic[T, R]):
+    """Runs ``fn`` in a worker process that ends the moment its parent does.
+
+    A worker whose parent was killed (SIGKILL: no cleanup runs) would otherwise go on writing
+    outputs into a folder whose lock is gone. On Linux the kernel kills the worker when the
+    parent exits (``prctl(PR_SET_PDEATHSIG, SIGKILL)``); elsewhere a watcher thread checks the
+    parent every 0.2 s. Both start with the worker's first task; ``parent_pid`` is checked
+    first, so a parent that died before then is caught too.
+    """
+
+    def __init__(self, fn: Callable[[T], R], parent_pid: int) -> None:
+        self.fn = fn
+        self.parent_pid = parent_pid
+
+    def __call__(self, item: T) -> R:
+        if os.getpid() != self.parent_pid:
+            watch_parent(self.parent_pid)
+        return self.fn(item)
+
+
+_WATCHED: set[int] = set()
+
+
+def watch_parent(parent_pid: int) -> None:
+    """Make this process end when ``parent_pid`` (its parent) ends; idempotent."""
+    if parent_pid in _WATCHED:
+        return
+    _WATCHED.add(parent_pid)
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            import ctypes
+            import signal
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            PR_SET_PDEATHSIG = 1
+            libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    if os.getppid() != parent_pid:  # the parent is already gone (we were re-parented)
+        os._exit(1)
+
+    def watch() -> None:
+        import time
+
+        while True:
+            time.sleep(0.2)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="scdata-parent-watch", daemon=True).start()

@@ -51,6 +51,7 @@ from numpy.typing import NDArray
 
 from scdata.camera import Intrinsics
 from scdata.grids import GridSpec, Occupancy, pack_grid, unpack_grid
+from scdata.h5files import h5_writer
 
 SHARD_FORMAT = "scdata-shard"
 SCHEMA_VERSION = 1
@@ -177,7 +178,8 @@ def write_shard(path: str | os.PathLike[str], c: ShardContent) -> Path:
     tmp = final.with_name(f"{final.name}.tmp-{os.getpid()}")
     V = len(c.view_ids)
     try:
-        with h5py.File(tmp, "w") as f:
+        with h5_writer(tmp) as w:
+            f = w.file
             f.attrs["format"] = SHARD_FORMAT
             f.attrs["schema_version"] = SCHEMA_VERSION
             f.attrs["object_name"] = c.object_name
@@ -241,12 +243,12 @@ def write_shard(path: str | os.PathLike[str], c: ShardContent) -> Path:
                 if offsets[-1] > 0
                 else np.zeros((0, 3), np.float32)
             )
-            part.create_dataset(
-                "points",
-                data=allp,
-                chunks=(int(min(max(len(allp), 1), 32768)), 3),
-                **_COMPRESSION,
-            )
+            if len(allp):
+                part.create_dataset(
+                    "points", data=allp, chunks=(int(min(len(allp), 32768)), 3), **_COMPRESSION
+                )
+            else:  # every view empty: a chunk may not exceed the data's shape
+                part.create_dataset("points", data=allp)
             part.create_dataset("offsets", data=offsets)
 
             grids = f.create_group("grids")
@@ -270,9 +272,6 @@ def write_shard(path: str | os.PathLike[str], c: ShardContent) -> Path:
                 for k, col in columns.items():
                     g.create_dataset(k, data=col)
             f.attrs["complete"] = 1
-            f.flush()
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
         os.replace(tmp, final)
     except BaseException:
         with contextlib.suppress(OSError):

@@ -48,6 +48,7 @@ import h5py
 import numpy as np
 from numpy.typing import NDArray
 
+from scdata.h5files import h5_writer
 from scdata.locking import LockError
 from scdata.shard import (
     GRID_KINDS,
@@ -309,7 +310,8 @@ def write_split_file(
     every dataset is created once at its final size. Returns the content hash.
     """
     N, P, S, M = sizes
-    with h5py.File(path, "w") as f:
+    with h5_writer(path) as w:
+        f = w.file
         f.attrs["format"] = SPLIT_FORMAT
         f.attrs["schema_version"] = SPLIT_SCHEMA_VERSION
         f.attrs["split"] = split
@@ -394,6 +396,7 @@ def write_split_file(
             g0 += len(b.gt_points)
             starts[m + 1] = i0
             goffs[m + 1] = g0
+            w.check()  # a full disk stops here, naming the file (libhdf5 never sees it)
         if (i0, p0, g0, m + 1) != (N, P, S, M):
             raise SplitError(
                 f"{path}: blocks gave {(i0, p0, g0, m + 1)} (samples, points, gt points, "
@@ -418,9 +421,6 @@ def write_split_file(
         f.attrs["content_sha256"] = ch
         f.attrs["dataset_sha256"] = json.dumps(per, sort_keys=True)
         f.attrs["complete"] = 1
-        f.flush()
-    with open(path, "rb") as fh:
-        os.fsync(fh.fileno())
     return ch
 
 
