@@ -8,6 +8,7 @@ texture never fails a load, because only geometry is used).
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,6 +40,16 @@ class LoadOptions:
     scale: float = 1.0
     center: bool = True
     repair: bool = True
+
+    def __post_init__(self) -> None:
+        if self.up_axis not in ("auto", "y", "z"):
+            raise ValueError(f"up axis must be auto, y or z, got {self.up_axis!r}")
+        s = float(self.scale)
+        if not (math.isfinite(s) and s > 0):
+            raise ValueError(
+                f"scale must be a positive number (metres per mesh unit, e.g. 0.001 for "
+                f"millimetres), got {self.scale!r}: a negative scale mirrors the object inside out"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -109,13 +120,19 @@ GENERIC_DIRS = frozenset(
 )
 
 
+def text_of(s: str | os.PathLike[str]) -> str:
+    """``s`` as text that can be stored and printed: a file name's undecodable bytes (not
+    UTF-8) become ``\\xNN`` escapes instead of lone surrogates that HDF5 and stdout refuse."""
+    return os.fsencode(s).decode("utf-8", "backslashreplace")
+
+
 def object_name_for(path: str | os.PathLike[str]) -> str:
     """The object name of a mesh file: its stem, minus a trailing ``_textured`` (YCB scans).
 
     A generic stem (``textured.obj``) takes the name of the nearest folder above it that is not
     a mesh-kind folder: ``003_cracker_box/google_16k/textured.obj`` -> ``003_cracker_box``.
     """
-    p = Path(path)
+    p = Path(text_of(path))
     stem = p.stem
     if stem in GENERIC_STEMS:
         for parent in p.parents:
@@ -214,7 +231,7 @@ def load_mesh(path: str | os.PathLike[str], options: LoadOptions | None = None) 
     out = trimesh.Trimesh(vertices=v, faces=np.asarray(mesh.faces), process=False)
     return LoadedMesh(
         mesh=out,
-        path=str(p),
+        path=text_of(p),
         sha256=sha256_file(p),
         up_axis=up,
         offset=offset,

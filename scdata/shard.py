@@ -51,7 +51,7 @@ from numpy.typing import NDArray
 
 from scdata.camera import Intrinsics
 from scdata.grids import GridSpec, Occupancy, pack_grid, unpack_grid
-from scdata.h5files import h5_writer
+from scdata.h5files import H5LayoutError, check_h5_file, h5_writer
 
 SHARD_FORMAT = "scdata-shard"
 SCHEMA_VERSION = 1
@@ -280,11 +280,44 @@ def write_shard(path: str | os.PathLike[str], c: ShardContent) -> Path:
     return final
 
 
+#: Largest grid a shard or split file may declare (512^3 voxels, 16 MB bit-packed).
+MAX_GRID_VOXELS = 512**3
+
+
+def _check_spec_shape(path: Path, where: str, shape: tuple[int, ...], nbytes: int | None) -> int:
+    """A grid shape read from a file: three positive ints, at most MAX_GRID_VOXELS, and (if
+    given) ``nbytes`` bytes bit-packed. Returns the packed size."""
+    if len(shape) != 3 or min(shape) < 1 or int(np.prod(shape)) > MAX_GRID_VOXELS:
+        raise ShardError(
+            f"{path}: corrupt shard: {where} declares grid shape {shape}, expected 3 positive "
+            f"sizes of at most {MAX_GRID_VOXELS:,} voxels"
+        )
+    need = (int(np.prod(shape)) + 7) // 8
+    if nbytes is not None and nbytes != need:
+        raise ShardError(
+            f"{path}: corrupt shard: {where} holds {nbytes} bytes, a {shape} grid needs {need}"
+        )
+    return need
+
+
 def _first_shape(specs: list[GridSpec | None]) -> tuple[int, int, int]:
     for s in specs:
         if s is not None:
             return s.shape
     return (40, 40, 40)
+
+
+def is_scdata_shard_file(path: str | os.PathLike[str]) -> bool:
+    """True when ``path`` is a regular HDF5 file that says it is an scdata shard (complete or
+    not): a file scdata wrote and may redo. Anything else is someone else's file."""
+    p = Path(path)
+    if p.is_symlink() or not p.is_file():
+        return False
+    try:
+        with h5py.File(p, "r") as f:
+            return bool(f.attrs.get("format") == SHARD_FORMAT)
+    except Exception:
+        return False
 
 
 def is_complete_shard(path: str | os.PathLike[str]) -> bool:
@@ -332,6 +365,7 @@ class Shard:
             raise ShardError(f"{self.path}: not a readable HDF5 file ({e})") from None
         try:
             self._check()
+            check_h5_file(self._f, self.path, "shard")
             self._offsets = np.asarray(self._read("partial/offsets")[()])
             self._ids = [
                 s.decode() if isinstance(s, bytes) else str(s) for s in self._read("views/ids")[()]
@@ -340,7 +374,10 @@ class Shard:
         except ShardError:
             self._f.close()
             raise
-        except (KeyError, ValueError, IndexError, TypeError, OSError) as e:
+        except H5LayoutError as e:
+            self._f.close()
+            raise ShardError(str(e)) from None
+        except (KeyError, ValueError, IndexError, TypeError, OSError, RuntimeError) as e:
             self._f.close()
             raise ShardError(f"{self.path}: corrupt shard ({type(e).__name__}: {e})") from None
         except BaseException:
@@ -377,10 +414,46 @@ class Shard:
                 f"{self.path}: corrupt shard: /partial/points has shape {pts.shape} and dtype {pts.dtype}, "
                 "expected (N, 3) floats"
             )
-        if V and int(off[-1]) > pts.shape[0]:
+        if int(off[0]) != 0 or int(off[-1]) != pts.shape[0]:
             raise ShardError(
-                f"{self.path}: corrupt shard: /partial/offsets points past the end of /partial/points"
+                f"{self.path}: corrupt shard: /partial/offsets ends at {int(off[-1])} but "
+                f"/partial/points has {pts.shape[0]} rows"
             )
+        self._need("views/index", (V, 3), "iu")
+        self._need("views/angles", (V, 3), "f")
+        self._need("views/camera_from_object", (V, 4, 4), "f")
+        self._need("views/world_from_object", (V, 4, 4), "f")
+        n = self._need("views/n_points", (V,), "iu")
+        if not np.array_equal(np.asarray(n[()], np.int64), np.diff(off)):
+            raise ShardError(
+                f"{self.path}: corrupt shard: /views/n_points disagrees with /partial/offsets"
+            )
+        if "views/flags" in self._f:
+            for fl in self._f["views/flags"]:
+                self._need(f"views/flags/{fl}", (V,), "biuf")
+        cfo = np.asarray(self._f["views/camera_from_object"][()])
+        if not np.isfinite(cfo).all():
+            raise ShardError(f"{self.path}: corrupt shard: /views/camera_from_object is not finite")
+        sp = self._need("object/surface_points", (-1, 3), "f")
+        if sp.shape[0] == 0:
+            raise ShardError(f"{self.path}: corrupt shard: /object/surface_points is empty")
+        self._need("object/surface_normals", (sp.shape[0], 3), "f")
+        occ = self._need("object/occupancy", (-1,), "u")
+        try:
+            ospec = GridSpec.from_dict(json.loads(occ.attrs["spec"]))
+        except (KeyError, TypeError, ValueError) as e:
+            raise ShardError(
+                f"{self.path}: corrupt shard: /object/occupancy has no valid 'spec' ({e})"
+            ) from None
+        _check_spec_shape(self.path, "/object/occupancy", ospec.shape, occ.shape[0])
+        if not (ospec.voxel_size > 0 and np.isfinite(ospec.voxel_size)):
+            raise ShardError(
+                f"{self.path}: corrupt shard: /object/occupancy voxel size {ospec.voxel_size}"
+            )
+        try:
+            Intrinsics.from_dict(dict(self._read("camera").attrs))
+        except (KeyError, TypeError, ValueError) as e:
+            raise ShardError(f"{self.path}: corrupt shard: bad /camera intrinsics ({e})") from None
         for conv in self.conventions:
             g = self._f["grids"][conv]
             for kind in (*GRID_KINDS, "origin", "voxel_size"):
@@ -392,6 +465,23 @@ class Shard:
                     raise ShardError(
                         f"{self.path}: corrupt shard: /grids/{conv}/{kind} has {g[kind].shape[0]} rows, expected {V}"
                     )
+            try:
+                shape = tuple(int(x) for x in g.attrs["shape"])
+            except (KeyError, TypeError, ValueError):
+                shape = ()
+            nbytes = _check_spec_shape(self.path, f"/grids/{conv}", shape, None)
+            for kind in GRID_KINDS:
+                self._need(f"grids/{conv}/{kind}", (V, nbytes), "u")
+            self._need(f"grids/{conv}/origin", (V, 3), "f")
+            self._need(f"grids/{conv}/voxel_size", (V,), "f")
+            org = np.asarray(g["origin"][()])
+            vox = np.asarray(g["voxel_size"][()])
+            placed = np.isfinite(org).all(axis=1)
+            if not (np.isfinite(vox[placed]).all() and (vox[placed] > 0).all()):
+                raise ShardError(
+                    f"{self.path}: corrupt shard: /grids/{conv}/voxel_size is not a positive "
+                    "size for every placed grid"
+                )
         for name in ("config", "versions"):
             try:
                 json.loads(self._f.attrs.get(name, "{}"))
@@ -399,6 +489,35 @@ class Shard:
                 raise ShardError(
                     f"{self.path}: corrupt shard: the '{name}' attribute is not JSON"
                 ) from None
+
+    def _need(self, name: str, shape: tuple[int, ...], kinds: str) -> Any:
+        """Dataset ``name`` with this shape (-1: any length) and a dtype kind in ``kinds``."""
+        ds = self._read(name)
+        ok = ds.ndim == len(shape) and all(
+            want in (-1, got) for want, got in zip(shape, ds.shape, strict=False)
+        )
+        if not ok or ds.dtype.kind not in kinds:
+            want_s = "(" + ", ".join("N" if s == -1 else str(s) for s in shape) + ")"
+            raise ShardError(
+                f"{self.path}: corrupt shard: /{name} has shape {ds.shape} and dtype {ds.dtype}, "
+                f"expected {want_s} of kind {kinds!r}"
+            )
+        return ds
+
+    def validate_all(self) -> None:
+        """The checks that read every value (``scdata verify``): all partial points, the ground
+        truth and the poses finite. Raises :class:`ShardError` naming the dataset."""
+        for name in ("object/surface_points", "object/surface_normals", "views/world_from_object"):
+            if not np.isfinite(np.asarray(self._f[name][()])).all():
+                raise ShardError(
+                    f"{self.path}: corrupt shard: /{name} holds NaN or infinite values"
+                )
+        pts = self._f["partial/points"]
+        for a in range(0, pts.shape[0], 1 << 20):
+            if not np.isfinite(pts[a : a + (1 << 20)]).all():
+                raise ShardError(
+                    f"{self.path}: corrupt shard: /partial/points holds NaN or infinite values"
+                )
 
     def _read(self, name: str) -> Any:
         try:
@@ -478,7 +597,12 @@ class Shard:
     # per object
     def surface_points(self) -> NDArray[np.float32]:
         """Ground-truth surface samples in the OBJECT frame, (S, 3) float32, metres."""
-        return np.asarray(self._read("object/surface_points")[()], dtype=np.float32)
+        g = np.asarray(self._read("object/surface_points")[()], dtype=np.float32)
+        if not np.isfinite(g).all():
+            raise ShardError(
+                f"{self.path}: corrupt shard: /object/surface_points holds NaN or infinite values"
+            )
+        return g
 
     def surface_normals(self) -> NDArray[np.float32]:
         return np.asarray(self._read("object/surface_normals")[()], dtype=np.float32)
@@ -525,7 +649,12 @@ class Shard:
     def partial_points(self, v: int) -> NDArray[np.float32]:
         """View ``v``'s partial cloud in the CAMERA frame (OpenCV: z forward), (N, 3) float32."""
         a, b = int(self._offsets[v]), int(self._offsets[v + 1])
-        return np.asarray(self._read("partial/points")[a:b], dtype=np.float32)
+        p = np.asarray(self._read("partial/points")[a:b], dtype=np.float32)
+        if not np.isfinite(p).all():
+            raise ShardError(
+                f"{self.path}: corrupt shard: view {self._ids[v]}'s partial points are not finite"
+            )
+        return p
 
     def grid_spec(self, convention: str, v: int) -> GridSpec | None:
         g = self._grid_group(convention)

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from scdata.camera import DEFAULT_CAMERA_POSITION, world_from_camera
+from scdata.limits import limit, over_limit
 
 PROTOCOL_STEP = 0.6
 
@@ -101,10 +102,20 @@ def _arange(start: float, stop: float, step: float) -> NDArray[np.float64]:
     return np.arange(start, stop, step)
 
 
+def grid_view_count(step: float) -> int:
+    """How many views :func:`grid_views` makes for ``step`` (computed without making them)."""
+    if step < 1e-3:  # arange would allocate; the count is what matters
+        return math.ceil(2 * math.pi / step) ** 2 * math.ceil(math.pi / step)
+    return len(_arange(0.0, 2 * math.pi, step)) ** 2 * len(_arange(-math.pi / 2, math.pi / 2, step))
+
+
 def grid_views(step: float = PROTOCOL_STEP) -> ViewSet:
     """The roll/pitch/yaw grid of the protocol with angle step ``step`` (radians)."""
-    if not step > 0:
-        raise ValueError(f"grid_views: step must be > 0, got {step}")
+    if not (step > 0 and math.isfinite(step)):
+        raise ValueError(f"grid_views: step must be a positive number of radians, got {step}")
+    n = grid_view_count(step)
+    if n > limit("views"):
+        raise over_limit("views", n, f"grid_views: step {step!r}: the number of views")
     rolls = _arange(0.0, 2 * math.pi, step)
     pitches = _arange(-math.pi / 2, math.pi / 2, step)
     yaws = _arange(0.0, 2 * math.pi, step)
@@ -127,6 +138,8 @@ def random_views(n: int, seed: int = 0) -> ViewSet:
     """``n`` rotations uniform on SO(3) (seeded), expressed as fixed-axis RPY angles."""
     if n <= 0:
         raise ValueError(f"random_views: n must be positive, got {n}")
+    if n > limit("views"):
+        raise over_limit("views", n, "random_views: the number of views")
     rot = Rotation.random(n, random_state=np.random.default_rng(seed))
     # scipy's extrinsic "xyz" Euler angles are exactly fixed-axis roll, pitch, yaw.
     eul = rot.as_euler("xyz")
@@ -162,15 +175,18 @@ def view_set_from_spec(spec: str) -> ViewSet:
         if kind == "first":
             pv = protocol_views()
             count = int(rest)
+            if not 1 <= count <= len(pv):
+                raise ValueError(f"first:N takes N in 1..{len(pv)} (the protocol's views)")
             return ViewSet(f"protocol[:{count}]", pv.views[:count])
         if kind == "every":
             pv = protocol_views()
             k = int(rest)
-            if k <= 0:
-                raise ValueError("K must be positive")
+            if not 1 <= k <= len(pv):
+                raise ValueError(f"every:K takes K in 1..{len(pv)}")
             return ViewSet(f"protocol[::{k}]", pv.views[::k])
     except ValueError as e:
         raise ValueError(f"bad view-set spec {spec!r}: {e}") from None
     raise ValueError(
-        f"bad view-set spec {spec!r}: expected protocol, grid:STEP, so3:N[:SEED] or first:N"
+        f"bad view-set spec {spec!r}: expected protocol, grid:STEP, so3:N[:SEED], first:N or "
+        "every:K"
     )

@@ -97,20 +97,22 @@ def run(args: argparse.Namespace) -> int:
         return die(str(e))
     if not sources:
         return die(f"no mesh files found in {args.meshes}")
-    cfg = RenderConfig(
-        renderer=args.renderer,
-        intrinsics=Intrinsics.kinect(),
-        views=args.views,
-        n_surface_points=args.surface_points,
-        occupancy_resolution=args.occupancy_resolution,
-        conventions=convs,
-        noise=NoiseConfig(dropout=args.dropout) if args.noise else None,
-        seed=args.seed,
-        load=LoadOptions(up_axis=args.up_axis, scale=args.scale),
-    )
     try:
         from scdata.views import view_set_from_spec
 
+        cfg = RenderConfig(
+            renderer=args.renderer,
+            intrinsics=Intrinsics.kinect(),
+            views=args.views,
+            n_surface_points=args.surface_points,
+            occupancy_resolution=args.occupancy_resolution,
+            conventions=convs,
+            noise=NoiseConfig(dropout=args.dropout) if args.noise else None,
+            seed=args.seed,
+            load=LoadOptions(up_axis=args.up_axis, scale=args.scale),
+        )
+        if args.dropout and not args.noise:
+            raise ValueError("--dropout is part of the noise model: add --noise")
         view_set_from_spec(cfg.views)
         summary = render_objects(
             sources,

@@ -66,6 +66,11 @@ def add_parser(subparsers: Any) -> None:
         default=None,
         help="comma-separated grid conventions to copy (default: all the shards share)",
     )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace files in --out named like split outputs that scdata did not write",
+    )
     p.set_defaults(func=run)
 
 
@@ -85,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
             as_published=args.as_published,
         )
         convs = args.conventions.split(",") if args.conventions else None
-        manifest = make_splits(args.shards, args.out, cfg, args.list_file, convs)
+        manifest = make_splits(args.shards, args.out, cfg, args.list_file, convs, force=args.force)
     except (SplitError, ShardError, OSError) as e:  # OSError: LockError, I/O
         print(f"scdata split: error: {e}", file=sys.stderr)
         return 1

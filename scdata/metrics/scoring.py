@@ -140,6 +140,22 @@ class ScoreConfig:
             raise ValueError(f"ScoreConfig: mesh_points must be >= 1, got {self.mesh_points}")
         if not 0 <= self.hausdorff_percentile <= 100:
             raise ValueError("ScoreConfig: hausdorff_percentile must be in [0, 100]")
+        if not (self.confidence_tau > 0 and math.isfinite(self.confidence_tau)):
+            raise ValueError(
+                f"ScoreConfig: confidence_tau must be a positive distance in metres, got "
+                f"{self.confidence_tau!r}"
+            )
+        if self.calibration_bins < 1:
+            raise ValueError(
+                f"ScoreConfig: calibration_bins must be >= 1, got {self.calibration_bins}"
+            )
+        from scdata.grids import CONVENTIONS
+
+        bad = [c for c in self.conventions if c not in CONVENTIONS]
+        if bad:
+            raise ValueError(
+                f"ScoreConfig: unknown grid conventions {bad}; known: {', '.join(CONVENTIONS)}"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)

@@ -32,6 +32,14 @@ class NoiseConfig:
     dropout: float = 0.0
     quantize: bool = True
 
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.dropout < 1.0:
+            raise ValueError(f"dropout must be a probability in [0, 1), got {self.dropout!r}")
+        for k in ("sigma_a", "sigma_b", "sigma_z0", "baseline", "disparity_step"):
+            v = getattr(self, k)
+            if not (v >= 0 and v < float("inf")):
+                raise ValueError(f"noise {k} must be a finite number >= 0, got {v!r}")
+
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 

@@ -46,6 +46,7 @@ from scdata.shard import (
     ShardError,
     ViewGrids,
     is_complete_shard,
+    is_scdata_shard_file,
     package_versions,
     write_shard,
 )
@@ -70,6 +71,23 @@ class RenderConfig:
 
     def __post_init__(self) -> None:
         check_conventions(self.conventions, "RenderConfig.conventions")
+        from scdata.limits import limit, over_limit
+
+        r = self.occupancy_resolution
+        if r < 8:
+            raise ValueError(f"occupancy resolution must be >= 8 voxels, got {r}")
+        if r > limit("occupancy_resolution"):
+            raise over_limit("occupancy_resolution", r, "the occupancy resolution")
+        n = self.n_surface_points
+        if n < 1:
+            raise ValueError(f"surface points must be >= 1, got {n}")
+        if n > limit("surface_points"):
+            raise over_limit("surface_points", n, "the number of surface points")
+        if self.grid_resolution < 1:
+            raise ValueError(f"grid resolution must be >= 1, got {self.grid_resolution}")
+        c = np.asarray(self.camera_position, np.float64)
+        if c.shape != (3,) or not np.isfinite(c).all() or not np.linalg.norm(c) > 0:
+            raise ValueError(f"camera position must be 3 finite numbers off the origin, got {c}")
 
     def content_dict(self) -> dict[str, Any]:
         """The config as stored; ``renderer`` is excluded from the hash (backends agree to ~1e-6 m)."""
@@ -119,6 +137,7 @@ class ObjectResult:
     error: str | None = None
     renderer: str | None = None
     timings: Timings = field(default_factory=Timings)
+    warnings: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -153,6 +172,9 @@ class RenderSummary:
             f"time: {self.wall_s:.1f} s"
             + (f" ({n_views / self.wall_s:.1f} views/s)" if n_views and self.wall_s > 0 else ""),
         ]
+        for r in self.results:
+            for w in r.warnings:
+                lines.append(f"WARNING {w}")
         for r in self.failed:
             lines.append(f"FAILED {r.name}: {r.error}")
         return "\n".join(lines)
@@ -181,9 +203,15 @@ def sources_from_paths(paths: Sequence[str | os.PathLike[str]]) -> list[ObjectSo
 
 
 def builtin_sources(names: Sequence[str] | None = None) -> list[ObjectSource]:
+    """Sources for the built-in objects ``names`` (all by default); :class:`MeshError` lists the
+    known names for an unknown one."""
     from scdata.objects import builtin_names
 
-    chosen = list(names) if names else builtin_names()
+    known = builtin_names()
+    chosen = list(names) if names else known
+    bad = [n for n in chosen if n not in known]
+    if bad:
+        raise MeshError(f"unknown built-in objects {bad}; known: {', '.join(known)}")
     return [ObjectSource(n, builtin=n, source="builtin") for n in chosen]
 
 
@@ -203,6 +231,46 @@ def load_source(src: ObjectSource, opts: LoadOptions) -> LoadedMesh:
     return load_mesh(src.path, opts)
 
 
+#: A tabletop object larger than this (metres, longest side) gets a warning (the protocol's
+#: camera is 1 m away; YCB's largest objects are about 0.3 m).
+WARN_EXTENT_M = 0.5
+#: ...and smaller than this one too (a few pixels at 1 m: is the mesh in metres?).
+WARN_SMALL_EXTENT_M = 0.005
+_UNIT_GUESSES = (("millimetres", 0.001), ("centimetres", 0.01), ("inches", 0.0254))
+
+
+def check_object_size(mesh: Any, name: str, config: RenderConfig) -> list[str]:
+    """Refuse an object the camera would be inside of (or clip) in some view, with a units
+    hint; return warnings for sizes implausible for a tabletop object. Mesh in the object frame."""
+    v = np.asarray(mesh.vertices, np.float64)
+    extent = float((v.max(axis=0) - v.min(axis=0)).max())
+    reach = float(np.linalg.norm(v, axis=1).max())  # views rotate the object about its origin
+    dist = float(np.linalg.norm(config.camera_position))
+    hint = ""
+    for unit, s in _UNIT_GUESSES:
+        if 0.02 <= extent * s <= WARN_EXTENT_M:
+            hint = f"; if the mesh is in {unit}, --scale {s:g} makes it {extent * s * 100:.1f} cm"
+            break
+    if reach >= dist - config.intrinsics.znear:
+        raise MeshError(
+            f"{name}: the object is {extent:.3g} m across and reaches {reach:.3g} m from its "
+            f"centre, but the camera is {dist:.3g} m away (near clip {config.intrinsics.znear:g} m): "
+            f"the camera would be inside or clipping it in some views{hint}"
+        )
+    out = []
+    if extent > WARN_EXTENT_M:
+        out.append(
+            f"{name}: {extent:.3g} m across, large for a tabletop object (warning above "
+            f"{WARN_EXTENT_M} m){hint}"
+        )
+    elif extent < WARN_SMALL_EXTENT_M:
+        out.append(
+            f"{name}: only {extent * 1000:.3g} mm across (warning below "
+            f"{WARN_SMALL_EXTENT_M * 1000:g} mm): is the mesh in metres? (--scale)"
+        )
+    return out
+
+
 def render_object(
     src: ObjectSource,
     config: RenderConfig,
@@ -215,6 +283,7 @@ def render_object(
     t0 = time.perf_counter()
     lm = load_source(src, config.load)
     t.load_s = time.perf_counter() - t0
+    warnings = check_object_size(lm.mesh, lm.path if src.path else src.name, config)
     vs = views if views is not None else view_set_from_spec(config.views)
     K = config.intrinsics
 
@@ -277,6 +346,12 @@ def render_object(
             if on_view is not None:
                 on_view()
 
+    if V and not any(len(p) for p in partials):
+        raise MeshError(
+            f"{lm.path if src.path else src.name}: every one of the {V} views is empty (the "
+            f"object, {float(lm.mesh.extents.max()):.3g} m across, is never in front of the "
+            "camera); nothing to write"
+        )
     content = ShardContent(
         object_name=src.name,
         source=src.source,
@@ -305,7 +380,7 @@ def render_object(
             "bounds": np.asarray(lm.mesh.bounds, dtype=np.float64),
             "up_axis": lm.up_axis,
             "center_offset": lm.offset,
-            "load_report": lm.report,
+            "load_report": {**lm.report, "warnings": warnings},
         },
         config={
             **config.content_dict(),
@@ -338,9 +413,13 @@ def shard_path(out_dir: str | os.PathLike[str], name: str) -> Path:
 
 
 def shard_status(path: Path, config: RenderConfig) -> str:
-    """``missing`` | ``complete`` (same config) | ``stale`` (complete, other config) | ``broken``."""
-    if not path.exists():
+    """``missing`` | ``complete`` (same config) | ``stale`` (complete, other config) | ``broken``
+    (an scdata shard that cannot be read: redone) | ``foreign`` (a file scdata did not write,
+    e.g. a split file or a user's file named like the shard: never replaced without force)."""
+    if not path.exists() and not path.is_symlink():
         return "missing"
+    if not is_scdata_shard_file(path):
+        return "foreign"
     if not is_complete_shard(path):
         return "broken"
     try:
@@ -362,6 +441,16 @@ def _render_one(
     status = shard_status(path, config)
     if status == "complete" and not force:
         return ObjectResult(src.name, "skipped", str(path))
+    if status == "foreign" and not force:
+        return ObjectResult(
+            src.name,
+            "failed",
+            str(path),
+            error=(
+                f"{path}: exists and is not a shard written by scdata render; it was left "
+                "untouched: move it away, or rerun with --force to replace it"
+            ),
+        )
     if status == "stale" and not force:
         return ObjectResult(
             src.name,
@@ -392,6 +481,7 @@ def _render_one(
         n_flagged=int((~content.varley_pass).sum()),
         renderer=renderer.name,
         timings=t,
+        warnings=list(content.object_attrs.get("load_report", {}).get("warnings", [])),
     )
 
 
@@ -399,6 +489,8 @@ def clean_stale_temporaries(out_dir: str | os.PathLike[str]) -> list[Path]:
     """Remove ``*.h5.tmp-*`` files left by killed runs (never a complete shard)."""
     removed = []
     for p in Path(out_dir).glob("*.h5.tmp-*"):
+        if not p.name.rpartition(".tmp-")[2].isdigit():
+            continue  # not a name scdata gives its temporaries: someone else's file
         try:
             p.unlink()
             removed.append(p)

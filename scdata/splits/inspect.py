@@ -19,6 +19,7 @@ from typing import Any
 import h5py
 import numpy as np
 
+from scdata.h5files import H5LayoutError, check_h5_file
 from scdata.shard import (
     GRID_KINDS,
     SCHEMA_VERSION,
@@ -29,6 +30,7 @@ from scdata.shard import (
     sha256_file,
 )
 from scdata.splits.assign import SPLITS
+from scdata.splits.reader import SplitFileError, open_split
 from scdata.splits.writer import (
     MANIFEST_FORMAT,
     MANIFEST_NAME,
@@ -50,6 +52,48 @@ class Problem:
     def __str__(self) -> str:
         where = f"{self.file}:{self.dataset}" if self.dataset else self.file
         return f"{where}: {self.message}"
+
+
+def read_manifest(path: Path) -> dict[str, Any]:
+    """``manifest.json`` as written by ``scdata split``, checked enough to be used safely (a
+    hand-edited one gives a ValueError naming it, never a crash or a path outside the folder):
+    an object whose ``splits`` map split names to entries whose ``file`` is the split's own
+    file name and whose ``lists`` map the list files to hashes."""
+    try:
+        m = json.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: unreadable manifest (not UTF-8 text)") from None
+    except ValueError as e:
+        raise ValueError(f"{path}: unreadable manifest (not JSON: {e})") from None
+    if not isinstance(m, dict):
+        raise ValueError(f"{path}: not a split manifest (a JSON {type(m).__name__}, not an object)")
+    if m.get("format") != MANIFEST_FORMAT:
+        raise ValueError(f"{path}: not a split manifest (format={m.get('format')!r})")
+    splits = m.get("splits", {})
+    if not isinstance(splits, dict):
+        raise ValueError(f"{path}: 'splits' is not an object")
+    for s, meta in splits.items():
+        if s not in SPLITS:
+            raise ValueError(f"{path}: unknown split {s!r} (known: {', '.join(SPLITS)})")
+        if not isinstance(meta, dict) or meta.get("file") != f"{s}.h5":
+            raise ValueError(
+                f"{path}: splits.{s}.file must be {s + '.h5'!r}; got "
+                f"{(meta.get('file') if isinstance(meta, dict) else meta)!r}"
+            )
+        for k in ("n_samples", "n_objects"):
+            if k in meta and (isinstance(meta[k], bool) or not isinstance(meta[k], int)):
+                raise ValueError(f"{path}: splits.{s}.{k} is not an integer: {meta[k]!r}")
+    lists = m.get("lists", {})
+    if not isinstance(lists, dict) or any(
+        k not in ("split.json", "split.yaml") or not isinstance(v, str) for k, v in lists.items()
+    ):
+        raise ValueError(f"{path}: 'lists' must map split.json / split.yaml to their sha256")
+    for k in ("excluded", "shards", "config", "versions"):
+        if k in m and not isinstance(m[k], dict):
+            raise ValueError(f"{path}: {k!r} is not an object")
+    if "duplicates" in m and not isinstance(m["duplicates"], list):
+        raise ValueError(f"{path}: 'duplicates' is not a list")
+    return m
 
 
 def _kind(path: Path) -> str:
@@ -83,12 +127,12 @@ def info(path: str | os.PathLike[str]) -> dict[str, Any]:
     if k == "shard_file":
         return {"kind": k, "path": str(p), **_shard_info([p])}
     if k == "split_dir":
-        m = json.loads((p / MANIFEST_NAME).read_text())
+        m = read_manifest(p / MANIFEST_NAME)
         splits = {}
         for s in SPLITS:
             f = p / m["splits"][s]["file"] if s in m.get("splits", {}) else p / f"{s}.h5"
             splits[s] = _split_file_info(f) if f.is_file() else {"missing": True}
-        reasons = Counter(m.get("excluded", {}).values())
+        reasons = Counter(str(v) for v in m.get("excluded", {}).values())
         return {
             "kind": k,
             "path": str(p),
@@ -271,13 +315,16 @@ def verify(path: str | os.PathLike[str]) -> list[Problem]:
 def verify_split_dir(d: Path) -> list[Problem]:
     mpath = d / MANIFEST_NAME
     try:
-        m = json.loads(mpath.read_text())
-    except (OSError, ValueError) as e:
-        return [Problem(str(mpath), "", f"unreadable manifest ({e})")]
+        m = read_manifest(mpath)
+    except OSError as e:
+        return [Problem(str(mpath), "", f"unreadable manifest ({e.strerror or e})")]
+    except ValueError as e:
+        return [Problem(str(mpath), "", str(e).removeprefix(f"{mpath}: "))]
     probs: list[Problem] = []
-    if m.get("format") != MANIFEST_FORMAT:
-        probs.append(Problem(str(mpath), "", f"not a split manifest (format={m.get('format')!r})"))
-    if int(m.get("schema_version", -1)) > SPLIT_SCHEMA_VERSION:
+    ver = m.get("schema_version", -1)
+    if isinstance(ver, bool) or not isinstance(ver, int):
+        probs.append(Problem(str(mpath), "", f"schema_version is not an integer: {ver!r}"))
+    elif ver > SPLIT_SCHEMA_VERSION:
         probs.append(Problem(str(mpath), "", "schema version newer than this scdata"))
     splits = m.get("splits", {})
     for s in SPLITS:
@@ -324,6 +371,10 @@ def verify_split_file(
         a = f.attrs
         if a.get("format") != SPLIT_FORMAT:
             return [Problem(fp, "", f"not a split file (format={a.get('format')!r})")]
+        try:
+            check_h5_file(f, p, "split file")
+        except H5LayoutError as e:
+            return [Problem(fp, "", str(e).removeprefix(f"{p}: "))]
         ver = int(a.get("schema_version", -1))
         if not 1 <= ver <= SPLIT_SCHEMA_VERSION:
             probs.append(Problem(fp, "", f"unsupported schema version {ver}"))
@@ -389,6 +440,12 @@ def verify_split_file(
             if expect_content is not None and ch != expect_content:
                 probs.append(Problem(fp, "", "content hash differs from the manifest"))
             probs += _split_consistency(f, fp, N)
+    if not probs:  # the reader's own checks: shapes, dtypes, sizes, finite ground truth
+        try:
+            with open_split(p, grids=None) as sp:
+                sp.validate_all()
+        except SplitFileError as e:
+            probs.append(Problem(fp, "", str(e).removeprefix(f"{p}: ")))
     return probs
 
 
@@ -423,6 +480,10 @@ def verify_shard(p: Path) -> list[Problem]:
     with s:
         if s.schema_version > SCHEMA_VERSION:
             probs.append(Problem(fp, "", "schema version newer than this scdata"))
+        try:
+            s.validate_all()
+        except ShardError as e:
+            probs.append(Problem(fp, "", str(e).removeprefix(f"{p}: ")))
     with h5py.File(p, "r") as f:
         required = [
             "object/surface_points",

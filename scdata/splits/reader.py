@@ -28,7 +28,9 @@ from numpy.typing import NDArray
 
 from scdata.camera import Intrinsics, transform_points
 from scdata.grids import GridSpec, unpack_grid
-from scdata.shard import GRID_KINDS, split_sample_id
+from scdata.h5files import H5LayoutError, check_h5_file
+from scdata.limits import limit
+from scdata.shard import GRID_KINDS, MAX_GRID_VOXELS, split_sample_id
 from scdata.splits.writer import MANIFEST_NAME, SPLIT_FORMAT, SPLIT_SCHEMA_VERSION
 
 #: The seed's loader fed the network a fixed number of input points.
@@ -163,6 +165,7 @@ class Split:
                 )
             if int(a.get("complete", 0)) != 1:
                 raise SplitFileError(f"{self.path}: incomplete split file (no complete=1)")
+            check_h5_file(self._f, self.path, "split file")
             self.split_name = str(a["split"])
             self.conventions: list[str] = list(json.loads(a["conventions"]))
             self.flag_names: list[str] = list(json.loads(a["flags"]))
@@ -176,10 +179,14 @@ class Split:
                 Intrinsics(k[0], k[1], k[2], k[3], int(k[4]), int(k[5]), k[6], k[7]) for k in Ks
             ]
             self._grid_attrs = {c: dict(self._ds(f"grids/{c}").attrs) for c in self.conventions}
+            self._validate()
         except SplitFileError:
             self._f.close()
             raise
-        except (KeyError, OSError, ValueError) as e:
+        except H5LayoutError as e:
+            self._f.close()
+            raise SplitFileError(str(e)) from None
+        except (KeyError, OSError, ValueError, TypeError, IndexError, RuntimeError) as e:
             self._f.close()
             raise SplitFileError(f"{self.path}: corrupt split file ({e})") from None
         self._obj_pos = {n: i for i, n in enumerate(self._obj_names)}
@@ -226,6 +233,93 @@ class Split:
             self._f.close()
             raise
         self._table_cache: OrderedDict[tuple[str, int], NDArray[Any]] = OrderedDict()
+
+    def _need(self, name: str, shape: tuple[int, ...], kinds: str) -> Any:
+        """Dataset ``name`` with this shape (-1: any length) and a dtype kind in ``kinds``."""
+        ds = self._ds(name)
+        ok = ds.ndim == len(shape) and all(
+            want in (-1, got) for want, got in zip(shape, ds.shape, strict=False)
+        )
+        if not ok or ds.dtype.kind not in kinds:
+            want_s = "(" + ", ".join("*" if s == -1 else str(s) for s in shape) + ")"
+            raise SplitFileError(
+                f"{self.path}: corrupt split file: /{name} has shape {ds.shape} and dtype "
+                f"{ds.dtype}, expected {want_s} of kind {kinds!r}"
+            )
+        return ds
+
+    def _validate(self) -> None:
+        """Shapes, dtypes and the offset tables agree with each other and with ``n_samples``
+        (reads the per-sample offsets and object index: 12 bytes per sample)."""
+        N, M = self._n, len(self._obj_names)
+        bad = f"{self.path}: corrupt split file"
+        if N < 0:
+            raise SplitFileError(f"{bad}: n_samples is {N}")
+        self._need("samples/ids", (N,), "OSU")
+        oi = np.asarray(self._need("samples/object_index", (N,), "iu")[()], np.int64)
+        self._need("samples/view_index", (N, 3), "iu")
+        self._need("samples/view_angles", (N, 3), "f")
+        self._need("samples/camera_from_object", (N, 4, 4), "f")
+        off = np.asarray(self._need("samples/offsets", (N + 1,), "iu")[()], np.int64)
+        P = self._need("partial/points", (-1, 3), "f").shape[0]
+        if off[0] != 0 or off[-1] != P or (np.diff(off) < 0).any():
+            raise SplitFileError(f"{bad}: /samples/offsets is not a 0..{P} non-decreasing table")
+        if N and int(np.diff(off).max()) > limit("sample_points"):
+            raise SplitFileError(
+                f"{bad}: a sample declares {int(np.diff(off).max()):,} partial points, above the "
+                f"limit of {limit('sample_points'):,} (SCDATA_MAX_SAMPLE_POINTS)"
+            )
+        for n in ("names", "source"):
+            self._need(f"objects/{n}", (M,), "OSU")
+        self._need("objects/intrinsics", (M, 8), "f")
+        st = self._obj_start
+        if (
+            st.shape != (M + 1,)
+            or (M + 1 and (st[0] != 0 or st[-1] != N))
+            or (np.diff(st) < 0).any()
+        ):
+            raise SplitFileError(f"{bad}: /objects/sample_start is not a 0..{N} table")
+        if not np.array_equal(oi, np.repeat(np.arange(M), np.diff(st))):
+            raise SplitFileError(
+                f"{bad}: /samples/object_index disagrees with /objects/sample_start"
+            )
+        S = self._need("objects/surface_points", (-1, 3), "f").shape[0]
+        go = self._gt_off
+        if go.shape != (M + 1,) or go[0] != 0 or go[-1] != S or (np.diff(go) < 0).any():
+            raise SplitFileError(f"{bad}: /objects/gt_offsets is not a 0..{S} table")
+        for fl in self.flag_names:
+            self._need(f"samples/flags/{fl}", (N,), "biuf")
+        for c in self.conventions:
+            try:
+                sh = tuple(int(x) for x in self._grid_attrs[c]["shape"])
+            except (KeyError, TypeError, ValueError):
+                sh = ()
+            if len(sh) != 3 or min(sh) < 1 or int(np.prod(sh)) > MAX_GRID_VOXELS:
+                raise SplitFileError(f"{bad}: /grids/{c} declares grid shape {sh}")
+            nbytes = (int(np.prod(sh)) + 7) // 8
+            for k in GRID_KINDS:
+                self._need(f"grids/{c}/{k}", (N, nbytes), "u")
+            org = np.asarray(self._need(f"grids/{c}/origin", (N, 3), "f")[()])
+            vox = np.asarray(self._need(f"grids/{c}/voxel_size", (N,), "f")[()])
+            placed = np.isfinite(org).all(axis=1)
+            if not (np.isfinite(vox[placed]).all() and (vox[placed] > 0).all()):
+                raise SplitFileError(
+                    f"{bad}: /grids/{c}/voxel_size is not a positive size for every placed grid"
+                )
+
+    def validate_all(self) -> None:
+        """The checks that read every value (``scdata verify``): partial points, ground truth,
+        poses and intrinsics finite, every object's ground truth non-empty."""
+        bad = f"{self.path}: corrupt split file"
+        for name in ("samples/camera_from_object", "objects/intrinsics"):
+            if not np.isfinite(np.asarray(self._f[name][()])).all():
+                raise SplitFileError(f"{bad}: /{name} holds NaN or infinite values")
+        for m in range(len(self._obj_names)):
+            self.gt_points(m)
+        pts = self._f["partial/points"]
+        for a in range(0, pts.shape[0], 1 << 20):
+            if not np.isfinite(pts[a : a + (1 << 20)]).all():
+                raise SplitFileError(f"{bad}: /partial/points holds NaN or infinite values")
 
     def _ds(self, name: str) -> Any:
         try:
@@ -364,6 +458,11 @@ class Split:
                 f"{self.path}: cannot read samples {start}..{b - 1} ({e})"
             ) from None
         out: list[Sample] = []
+        if not np.isfinite(pts).all() or not np.isfinite(cfo).all():
+            raise SplitFileError(
+                f"{self.path}: corrupt split file: samples {start}..{b - 1} hold NaN or infinite "
+                "partial points or poses"
+            )
         base = int(off[0])
         for j in range(count):
             m = int(obj[j])
@@ -413,6 +512,11 @@ class Split:
             raise SplitFileError(
                 f"{self.path}: cannot read /objects/surface_points ({e})"
             ) from None
+        if len(g) == 0 or not np.isfinite(g).all():
+            raise SplitFileError(
+                f"{self.path}: corrupt split file: object {self._obj_names[object_index]!r} has "
+                f"{'no' if len(g) == 0 else 'NaN or infinite'} ground-truth surface points"
+            )
         g.setflags(write=False)
         c[object_index] = g
         if len(c) > self._gt_cache_size:

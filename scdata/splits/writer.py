@@ -435,6 +435,7 @@ def write_splits(
     extra_config: Mapping[str, Any] | None = None,
     file_attrs: Mapping[str, str] | None = None,
     list_meta: Mapping[str, Any] | None = None,
+    force: bool = False,
 ) -> Path:
     """Write the four split files, ``split.json`` / ``split.yaml`` and ``manifest.json`` into
     ``out_dir``; returns the manifest's path. Nothing is renamed into place unless everything
@@ -445,7 +446,9 @@ def write_splits(
     build records its hash so). ``list_meta``: what the list file said besides membership.
     The assignment's defects (a list kept as published) go into every file's ``defects``.
     Raises :class:`~scdata.locking.LockError` when another run is writing into ``out_dir``, and
-    :class:`SplitError` naming the folder for an unwritable folder or a full disk.
+    :class:`SplitError` naming the folder for an unwritable folder or a full disk, or naming a
+    file of the same name there that scdata did not write (a shard, a user's file), which is
+    never replaced unless ``force``.
     """
     from scdata.locking import output_lock
 
@@ -458,8 +461,12 @@ def write_splits(
         # Temporaries of killed runs (safe to remove: the lock says no one else writes here).
         for name in (*map(split_filename, SPLITS), "split.json", "split.yaml", MANIFEST_NAME):
             for t in out.glob(f"{name}.tmp-*"):
+                if not t.name.rpartition(".tmp-")[2].isdigit():
+                    continue  # not a name scdata gives its temporaries
                 with contextlib.suppress(OSError):
                     t.unlink()
+        if not force:
+            refuse_foreign_outputs(out)
         try:
             return _write_splits_locked(
                 assignment,
@@ -612,6 +619,47 @@ def _write_splits_locked(
     return out / MANIFEST_NAME
 
 
+def refuse_foreign_outputs(out: Path) -> None:
+    """Raise :class:`SplitError` if a file a split run would replace in ``out`` was not
+    written by one: split files must say ``format=scdata-split``, ``manifest.json`` must be an
+    scdata split manifest, and ``split.json`` / ``split.yaml`` must be listed by it."""
+    manifest = out / MANIFEST_NAME
+    listed: set[str] = set()
+    if manifest.exists() or manifest.is_symlink():
+        m: Any = None
+        if manifest.is_file() and not manifest.is_symlink():
+            with contextlib.suppress(OSError, ValueError):
+                m = json.loads(manifest.read_text(encoding="utf-8"))
+        if not isinstance(m, dict) or m.get("format") != MANIFEST_FORMAT:
+            _refuse(manifest, "is not a split manifest written by scdata")
+        lists = m.get("lists")
+        listed = set(lists) if isinstance(lists, dict) else set()
+    for split in SPLITS:
+        p = out / split_filename(split)
+        if not (p.exists() or p.is_symlink()):
+            continue
+        fmt: Any = None
+        if p.is_file() and not p.is_symlink():
+            with contextlib.suppress(Exception), h5py.File(p, "r") as f:
+                fmt = f.attrs.get("format")
+        if fmt != SPLIT_FORMAT:
+            what = (
+                "an scdata shard" if fmt == "scdata-shard" else "not a split file written by scdata"
+            )
+            _refuse(p, f"is {what}")
+    for name in ("split.json", "split.yaml"):
+        p = out / name
+        if (p.exists() or p.is_symlink()) and name not in listed:
+            _refuse(p, "was not written by a split run (no scdata manifest lists it)")
+
+
+def _refuse(p: Path, why: str) -> None:
+    raise SplitError(
+        f"{p}: {why}; scdata split would replace it, so it stopped and wrote nothing: "
+        "choose another --out, move the file away, or rerun with --force to replace it"
+    )
+
+
 def _common_flags(shards: Sequence[ShardEntry]) -> set[str]:
     common: set[str] | None = None
     for e in shards:
@@ -651,11 +699,14 @@ def make_splits(
     list_file: str | os.PathLike[str] | None = None,
     conventions: Sequence[str] | None = None,
     file_attrs: Mapping[str, str] | None = None,
+    force: bool = False,
 ) -> Path:
     """Scan shards, assign (from ``config`` and an optional list file) and write the splits.
 
     The one call behind ``scdata split``; returns the manifest path. With
     ``config.as_published`` the list is kept as published and its defects recorded.
+    ``force`` replaces files in ``out_dir`` named like split outputs that scdata did not
+    write (refused otherwise).
     """
     from scdata.splits.assign import SplitConfig, assign
     from scdata.splits.lists import read_list_file
@@ -673,4 +724,5 @@ def make_splits(
         extra_config={"shards": str(shards_path)},
         file_attrs=file_attrs,
         list_meta=lists.meta if lists is not None else None,
+        force=force,
     )
