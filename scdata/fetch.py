@@ -32,6 +32,7 @@ import posixpath
 import shutil
 import stat
 import tarfile
+import time
 import urllib.error
 import urllib.request
 import zipfile
@@ -143,12 +144,26 @@ def sha256_of(path: Path) -> str:
 
 
 def download(
-    url: str, dest: Path, progress: bool = True, timeout: float = 60.0, desc: str | None = None
+    url: str,
+    dest: Path,
+    progress: bool = True,
+    timeout: float = 60.0,
+    desc: str | None = None,
+    deadline_s: float | None = None,
 ) -> Path:
     """Download ``url`` to ``dest`` via ``dest.part``, resuming a partial ``.part`` with an HTTP
-    Range request; ``dest`` appears (renamed) only when complete."""
+    Range request; ``dest`` appears (renamed) only when complete.
+
+    Limits (:mod:`scdata.limits`): ``timeout`` seconds per network read, ``deadline_s`` (default
+    ``fetch_seconds``, 1 hour) for the whole download, so a server that trickles a byte at a
+    time cannot hold a run forever (what arrived is kept: a rerun resumes), and at most
+    ``download_bytes`` bytes."""
     from tqdm.auto import tqdm
 
+    from scdata.limits import limit
+
+    t_end = time.monotonic() + (limit("fetch_seconds") if deadline_s is None else deadline_s)
+    max_bytes = limit("download_bytes")
     part = dest.with_name(dest.name + ".part")
     have = part.stat().st_size if part.exists() else 0
     headers = {"Range": f"bytes={have}-"} if have else {}
@@ -172,6 +187,14 @@ def download(
             have, mode = 0, "wb"  # the server ignored Range (200): start over
         length = resp.headers.get("Content-Length")
         total = have + int(length) if length and length.isdigit() else None
+        if total is not None and total > max_bytes:
+            raise FetchError(
+                f"{url}: the server announces {total:,} bytes, above the limit of {max_bytes:,} "
+                "(set SCDATA_MAX_DOWNLOAD_BYTES to allow more)"
+            )
+        # read1: return what one network read gives, so the deadline is checked while a slow
+        # server sends (read(n) would wait for all n bytes).
+        read = getattr(resp, "read1", resp.read)
         with (
             open(part, mode) as f,
             tqdm(
@@ -184,9 +207,22 @@ def download(
             ) as bar,
         ):
             try:
-                for block in iter(lambda: resp.read(CHUNK), b""):
+                for block in iter(lambda: read(CHUNK), b""):
                     f.write(block)
                     bar.update(len(block))
+                    if f.tell() > max_bytes:
+                        raise FetchError(
+                            f"{url}: more than {max_bytes:,} bytes, the download limit "
+                            "(set SCDATA_MAX_DOWNLOAD_BYTES to allow more)"
+                        )
+                    if time.monotonic() > t_end:
+                        f.flush()
+                        raise FetchError(
+                            f"{url}: the download took longer than its deadline "
+                            f"({(limit('fetch_seconds') if deadline_s is None else deadline_s):g} s, "
+                            f"SCDATA_MAX_FETCH_SECONDS) with {f.tell():,} bytes received; "
+                            "rerun to resume"
+                        )
             except (OSError, urllib.error.URLError) as e:
                 raise FetchError(
                     f"{url}: download interrupted at {f.tell()} bytes ({e}); rerun to resume"
@@ -237,9 +273,40 @@ def _check_link(name: str, target: str, archive: Path, hard: bool) -> None:
         )
 
 
+class _SizeBudget:
+    """What an archive may extract to: ``extract_bytes`` in all and ``extract_ratio`` x the
+    archive's own size (+ 64 MiB), so a small gzip cannot expand to fill the disk."""
+
+    def __init__(self, archive: Path) -> None:
+        from scdata.limits import limit
+
+        size = archive.stat().st_size
+        self.archive = archive
+        self.cap = min(limit("extract_bytes"), limit("extract_ratio") * size + (64 << 20))
+        self.total = 0
+
+    def add(self, name: str, n: int) -> None:
+        self.total += max(0, int(n))
+        if self.total > self.cap:
+            raise UnsafeArchiveError(
+                f"{self.archive}: members up to {name!r} would extract to {self.total:,} bytes, "
+                f"above the limit of {self.cap:,} for a {self.archive.stat().st_size:,}-byte "
+                "archive (SCDATA_MAX_EXTRACT_BYTES / SCDATA_MAX_EXTRACT_RATIO)"
+            )
+
+
 def check_tar_members(tf: tarfile.TarFile, archive: Path) -> list[tarfile.TarInfo]:
     """Every member of ``tf`` checked (see module docstring); raises on the first bad one."""
-    members = tf.getmembers()
+    budget = _SizeBudget(archive)
+    members: list[tarfile.TarInfo] = []
+    for m in tf:  # lazily: a bomb stops at the first member over the budget
+        members.append(m)
+        if m.issparse():
+            raise UnsafeArchiveError(
+                f"{archive}: member {m.name!r} is a sparse file (apparent size {m.size:,} bytes); "
+                "meshes need none"
+            )
+        budget.add(m.name, m.size)
     for m in members:
         norm = check_member_name(m.name, archive)
         if m.isdev() or m.isfifo() or m.ischr() or m.isblk():
@@ -265,6 +332,9 @@ def check_zip_members(zf: zipfile.ZipFile, archive: Path) -> list[zipfile.ZipInf
     """Every member of ``zf`` checked; zip symlinks (Unix mode in the external attributes)
     must stay inside; device files / FIFOs are refused."""
     infos = zf.infolist()
+    budget = _SizeBudget(archive)
+    for zi in infos:
+        budget.add(zi.filename, zi.file_size)
     for zi in infos:
         norm = check_member_name(zi.filename, archive)
         mode = zi.external_attr >> 16

@@ -208,9 +208,46 @@ def _as_frame(frame: str | None) -> Frame:
 
 
 # -- per-file readers -------------------------------------------------------------------------
+def check_declared_size(shape: tuple[int, ...], where: str) -> None:
+    """Refuse an array whose declared shape exceeds the completion size limit before reading
+    it (a 1 MB npz can declare 40 M points; ``SCDATA_MAX_COMPLETION_POINTS`` raises it)."""
+    from scdata.limits import limit
+
+    cap = limit("completion_points")
+    n = 1
+    for s in shape:
+        n *= int(s)
+    if (shape and int(shape[0]) > cap) or n > 4 * cap:
+        raise CompletionError(
+            f"{where}: declares an array of shape {tuple(shape)}, above the limit of {cap:,} "
+            "points per completion (set SCDATA_MAX_COMPLETION_POINTS to allow more)"
+        )
+
+
+def _npz_member_shape(z: Any, key: str) -> tuple[int, ...]:
+    """The shape an ``.npz`` member declares in its .npy header, read without loading it."""
+    with z.zip.open(f"{key}.npy") as fh:
+        version = np.lib.format.read_magic(fh)
+        if version == (1, 0):
+            shape, _, _ = np.lib.format.read_array_header_1_0(fh)
+        else:
+            shape, _, _ = np.lib.format.read_array_header_2_0(fh)
+    return tuple(int(s) for s in shape)
+
+
 def load_npy(path: str | os.PathLike[str]) -> NDArray[Any]:
     """``np.load(path, allow_pickle=False)`` with errors that name the file."""
     p = Path(path)
+    try:
+        with open(p, "rb") as fh:
+            version = np.lib.format.read_magic(fh)
+            if version == (1, 0):
+                shape, _, _ = np.lib.format.read_array_header_1_0(fh)
+            else:
+                shape, _, _ = np.lib.format.read_array_header_2_0(fh)
+        check_declared_size(tuple(shape), str(p))
+    except (ValueError, OSError, EOFError):
+        pass  # np.load below names the problem
     try:
         return np.asarray(np.load(p, allow_pickle=False))
     except ValueError as e:
@@ -380,12 +417,19 @@ class CompletionSource:
         if self.format == "hdf5":
             import h5py
 
+            from scdata.h5files import H5LayoutError, check_h5_file
+
             try:
                 self._handle = h5py.File(self.path, "r")
             except OSError as e:
                 raise CompletionError(
                     f"{self.path}: not a readable HDF5 file (truncated?) ({e})"
                 ) from None
+            try:
+                check_h5_file(self._handle, self.path, "completions file")
+            except H5LayoutError as e:
+                self._handle.close()
+                raise CompletionError(str(e)) from None
             a = self._handle.attrs
             self._file_attrs = {k: _attr_str(a, k) for k in ("frame", "normalization")}
             self._file_attrs["grid_convention"] = _attr_str(a, "grid_convention")
@@ -499,6 +543,9 @@ class CompletionSource:
                 _attr_str(attrs, "grid_convention") or self._file_attrs["grid_convention"],
                 src,
             )
+            for ds in [node] if not hasattr(node, "keys") else list(node.values()):
+                if hasattr(ds, "shape"):
+                    check_declared_size(tuple(ds.shape or ()), f"{src}/{ds.name}")
             if not hasattr(node, "keys"):  # a dataset: points or grid by shape
                 return completion_from_array(
                     sid,
@@ -539,10 +586,15 @@ class CompletionSource:
         )
 
     def _get_npz(self, sid: str, key: str) -> Completion:
+        import zipfile
+
         z = self._handle
         src = str(self.path)
         try:
             files = set(z.files)
+            for k in (key, *(f"{key}{NPZ_SEPARATOR}{s}" for s in _NPZ_SUFFIXES)):
+                if k in files:
+                    check_declared_size(_npz_member_shape(z, k), f"{src}: key {k!r}")
             if f"{key}{NPZ_SEPARATOR}vertices" in files:
                 return completion_from_mesh(
                     sid,
@@ -568,7 +620,7 @@ class CompletionSource:
                     f"{src}: key {key!r} holds a pickled object array; scdata never unpickles"
                 ) from None
             raise CompletionError(f"{src}: key {key!r}: {e}") from None
-        except (OSError, KeyError, EOFError) as e:
+        except (OSError, KeyError, EOFError, zipfile.BadZipFile) as e:
             raise CompletionError(f"{src}: cannot read key {key!r} ({e})") from None
 
 

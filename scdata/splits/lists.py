@@ -95,7 +95,14 @@ def read_list_file(path: str | os.PathLike[str], as_published: bool = False) -> 
         raise SplitError(
             f"{p}: {p.stat().st_size} bytes, more than a list file may be ({MAX_LIST_BYTES})"
         )
-    text = p.read_text(encoding="utf-8")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise SplitError(
+            f"{p}: not a UTF-8 text file (byte {e.start}: {e.object[e.start : e.start + 1]!r})"
+        ) from None
+    except OSError as e:
+        raise SplitError(f"{p}: cannot read the list file ({e.strerror or e})") from None
     is_yaml = p.suffix.lower() in (".yml", ".yaml")
     try:
         if is_yaml:
