@@ -151,7 +151,10 @@ def read_text_lists(folder: str | os.PathLike[str], as_published: bool = False) 
                 raise SplitError(f"{d}: both {stem}.txt and {split}.txt name split {split}")
             if f.stat().st_size > MAX_LIST_BYTES:
                 raise SplitError(f"{f}: larger than a list file may be ({MAX_LIST_BYTES} bytes)")
-            lines = f.read_text(encoding="utf-8").splitlines()
+            try:
+                lines = f.read_text(encoding="utf-8").splitlines()
+            except UnicodeDecodeError as e:
+                raise SplitError(f"{f}: not a UTF-8 text file (byte {e.start})") from None
             doc[stem] = [
                 ln.strip() for ln in lines if ln.strip() and not ln.lstrip().startswith("#")
             ]

@@ -289,7 +289,7 @@ class Split:
             raise SplitFileError(f"{bad}: /objects/gt_offsets is not a 0..{S} table")
         for fl in self.flag_names:
             self._need(f"samples/flags/{fl}", (N,), "biuf")
-        for c in self.conventions:
+        for c in self.conventions if N else ():  # an empty split has no grid placement
             try:
                 sh = tuple(int(x) for x in self._grid_attrs[c]["shape"])
             except (KeyError, TypeError, ValueError):
