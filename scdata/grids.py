@@ -44,6 +44,7 @@ Convention = Literal["varley", "hyperpcr", "hyperpcr_partial"]
 #: mask, ``index.max() < 40 and index.min() > 0``); ``clip``: clamp to ``[0, n - 1]``.
 OutOfBounds = Literal["drop", "drop_first", "clip"]
 OUT_OF_BOUNDS_RULES: tuple[str, ...] = ("drop", "drop_first", "clip")
+FilledRule = Literal["corner", "centre"]
 
 #: Varley: partial-box centre at these fractional grid coordinates.
 VARLEY_CENTER_FRACTION = (0.5, 0.5, 0.45)
@@ -328,6 +329,10 @@ class GridConvention:
     out_of_bounds: OutOfBounds
     description: str  # one line
     reproduces: str  # the published code it reproduces and how that was verified
+    #: how the view's ``gt_filled`` grid is made from the object's solid: ``"corner"`` (Varley:
+    #: a voxel holding a filled solid voxel's corner) or ``"centre"`` (the view voxel's centre
+    #: lies in the solid, or a ground-truth surface sample lies in the voxel)
+    filled_rule: FilledRule = "centre"
 
 
 def _build_varley(p: Any, gt: Any, resolution: int) -> GridSpec:
@@ -355,6 +360,7 @@ GRID_CONVENTIONS: dict[str, GridConvention] = {
             "index.min() > 0 / index.max() < 40 mask, binvox 256^3 corner ground truth; "
             "checked against an independent re-implementation of the published arithmetic "
             "(tests/test_published_conventions.py, scripts/check_published_conventions.py)",
+            "corner",
         ),
         GridConvention(
             "hyperpcr",
@@ -418,13 +424,13 @@ def default_out_of_bounds(convention: str) -> OutOfBounds:
 def conventions_markdown() -> str:
     """The registry as a Markdown table (the README's convention table is checked against it)."""
     rows = [
-        "| convention | placement | ground truth at test time | outside points | reproduces |",
-        "| --- | --- | --- | --- | --- |",
+        "| convention | placement | ground truth at test time | outside points | `gt_filled` | reproduces |",
+        "| --- | --- | --- | --- | --- | --- |",
     ]
     for c in GRID_CONVENTIONS.values():
         rows.append(
             f"| `{c.name}` | {c.description} | {'yes' if c.needs_ground_truth else 'no'} "
-            f"| `{c.out_of_bounds}` | {c.reproduces} |"
+            f"| `{c.out_of_bounds}` | `{c.filled_rule}` | {c.reproduces} |"
         )
     return "\n".join(rows)
 

@@ -40,8 +40,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument(
         "--occupancy-resolution",
         type=int,
-        default=96,
-        help="fine solid grid, voxels on the longest side",
+        default=256,
+        help="the object's binvox-style solid, voxels a side (default 256: binvox's and Varley's)",
     )
     p.add_argument(
         "--conventions",

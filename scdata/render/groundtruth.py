@@ -4,9 +4,25 @@ Per object (OBJECT frame, metres):
 
 * ``surface_points``: ``n_surface`` points sampled uniformly by area on the mesh (trimesh,
   seeded), with their face normals. This is hyperpcr's ground truth (16,384 points).
-* ``occupancy``: a *filled* (solid) grid at fine resolution (``occupancy_resolution`` voxels
-  along the longest side, 2 voxels of padding), computed ONCE. A voxel is filled when its centre
-  is inside the mesh, or when a surface sample falls in it. Inside is decided by
+* ``occupancy``: the object's solid, computed ONCE: binvox's default voxelization at
+  ``occupancy_resolution`` (256, binvox's default and Varley's) voxels a side over the mesh's
+  bounding box (carving + parity voting, :func:`scdata.voxelize.binvox_solid`). This is what
+  Varley's ground truth was made from.
+
+Per view (CAMERA frame), each convention's ``gt_filled`` follows its registered
+``filled_rule`` (:data:`scdata.grids.GRID_CONVENTIONS`):
+
+* ``corner`` (``varley``, as published): every filled solid voxel's corner
+  ``index / dims * scale + translate`` is moved into the camera frame and floored into the 40^3
+  grid under the convention's mask (:func:`scdata.voxelize.corner_occupancy`);
+* ``centre`` (``hyperpcr``, ``hyperpcr_partial``, which publish no filled target): a voxel is
+  filled when its centre lies in a filled solid voxel, or a ground-truth surface sample lies in
+  it (so the filled grid contains the surface one).
+
+:func:`solid_occupancy` is scdata's earlier solid (a fine grid, inside by the voxel centre's
+ray parity or winding number): kept as a library function for callers that want a solid of a
+mesh with holes (winding numbers fill a box missing a face; binvox's carving does not).
+Inside is decided by
 
   - ``raycast_parity``: for a watertight mesh, the parity of ray crossings (Open3D ray casting,
     majority of 3 rays, robust to rays grazing an edge): exact and fast;
@@ -28,6 +44,7 @@ re-voxelized per view.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -35,7 +52,8 @@ import trimesh
 from numpy.typing import NDArray
 
 from scdata.camera import transform_points
-from scdata.grids import GridSpec, Occupancy, resample_occupancy
+from scdata.grids import GridSpec, Occupancy, grid_convention, resample_occupancy
+from scdata.voxelize import BINVOX_DIMS, CornerSet, binvox_solid, corner_occupancy
 
 #: Varley's view filter: minimum partial voxels, and minimum share of them inside the ground truth.
 VARLEY_MIN_PARTIAL_VOXELS = 100
@@ -44,12 +62,17 @@ VARLEY_MIN_INSIDE_FRACTION = 0.8
 
 @dataclass(frozen=True)
 class ObjectGroundTruth:
-    """Per-object ground truth in the OBJECT frame."""
+    """Per-object ground truth in the OBJECT frame (``occupancy``: the binvox-style solid)."""
 
     surface_points: NDArray[np.float32]
     surface_normals: NDArray[np.float32]
     occupancy: Occupancy
     watertight: bool
+
+    @cached_property
+    def corners(self) -> CornerSet:
+        """The solid's filled-voxel corners, prepared once for every view's corner rule."""
+        return CornerSet(self.occupancy)
 
 
 def sample_surface(
@@ -120,11 +143,14 @@ def solid_occupancy(
 
 
 def object_ground_truth(
-    mesh: trimesh.Trimesh, n_surface: int, occupancy_resolution: int, rng: np.random.Generator
+    mesh: trimesh.Trimesh,
+    n_surface: int,
+    occupancy_resolution: int = BINVOX_DIMS,
+    rng: np.random.Generator | None = None,
 ) -> ObjectGroundTruth:
-    """Surface samples and solid occupancy of one object, computed once."""
-    pts, nrm = sample_surface(mesh, n_surface, rng)
-    occ = solid_occupancy(mesh, occupancy_resolution, surface_points=pts)
+    """Surface samples and the binvox-style solid of one object, computed once."""
+    pts, nrm = sample_surface(mesh, n_surface, rng or np.random.default_rng(0))
+    occ = binvox_solid(mesh, occupancy_resolution)
     return ObjectGroundTruth(pts, nrm, occ, bool(mesh.is_watertight))
 
 
@@ -148,9 +174,9 @@ def view_grids(
 ) -> ViewGroundTruth:
     """The partial's surface grid and the ground truth's surface and filled grids of one view.
 
-    The filled grid is the fine per-object occupancy resampled into the view's grid, OR the
-    ground truth's surface grid (so a filled grid always contains the surface one). A view with
-    no partial points has no varley / hyperpcr_partial grid (``spec`` None, grids empty).
+    The filled grid follows the convention's ``filled_rule`` (module docstring): ``corner``
+    (Varley's published rule) or ``centre``. A view with no partial points has no varley /
+    hyperpcr_partial grid (``spec`` None, grids empty).
     """
     empty = np.zeros((resolution,) * 3, dtype=bool)
     if len(partial_camera) == 0 and convention != "hyperpcr":
@@ -158,7 +184,10 @@ def view_grids(
     spec = GridSpec.for_convention(convention, partial_camera, gt_surface_camera, resolution)
     partial_grid = spec.voxelize(partial_camera) if len(partial_camera) else empty
     gt_surf = spec.voxelize(gt_surface_camera)
-    gt_fill = resample_occupancy(gt.occupancy, camera_from_object, spec) | gt_surf
+    if grid_convention(convention).filled_rule == "corner":
+        gt_fill = corner_occupancy(gt.corners, camera_from_object, spec)
+    else:
+        gt_fill = resample_occupancy(gt.occupancy, camera_from_object, spec) | gt_surf
     return ViewGroundTruth(spec, partial_grid, gt_surf, gt_fill)
 
 

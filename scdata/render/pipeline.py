@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from scdata.camera import DEFAULT_CAMERA_POSITION, Intrinsics, backproject_depth, world_from_camera
-from scdata.grids import DEFAULT_CONVENTIONS, check_conventions
+from scdata.grids import DEFAULT_CONVENTIONS, check_conventions, grid_convention
 from scdata.mesh import (
     LoadedMesh,
     LoadOptions,
@@ -51,6 +51,7 @@ from scdata.shard import (
     write_shard,
 )
 from scdata.views import ViewSet, view_set_from_spec
+from scdata.voxelize import BINVOX_METHOD
 
 
 @dataclass(frozen=True)
@@ -62,7 +63,7 @@ class RenderConfig:
     views: str = "protocol"
     camera_position: tuple[float, float, float] = DEFAULT_CAMERA_POSITION
     n_surface_points: int = 16384
-    occupancy_resolution: int = 96
+    occupancy_resolution: int = 256  # the binvox-style solid, voxels a side (binvox's default)
     grid_resolution: int = 40
     conventions: tuple[str, ...] = DEFAULT_CONVENTIONS
     noise: NoiseConfig | None = None
@@ -95,6 +96,17 @@ class RenderConfig:
         d["noise"] = self.noise.to_dict() if self.noise else None
         d["camera_position"] = list(self.camera_position)
         d["conventions"] = list(self.conventions)
+        # The rules that make the ground truth: a shard made under other rules is not reused.
+        d["ground_truth_rules"] = {
+            "solid": BINVOX_METHOD,
+            **{
+                c: {
+                    "filled": grid_convention(c).filled_rule,
+                    "oob": grid_convention(c).out_of_bounds,
+                }
+                for c in self.conventions
+            },
+        }
         return d
 
     def content_hash(self) -> str:

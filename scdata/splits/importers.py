@@ -26,8 +26,8 @@ Assumptions, each a parameter of :class:`VarleyImportConfig`:
 Meshes load with :func:`scdata.mesh.load_mesh` *without centring* (``center=False``, up axis
 ``mesh_up_axis``), so they stay in the frame of ``_model_pose``. Ground truth comes from a
 swappable function, by default the render pipeline's
-:func:`scdata.render.groundtruth.object_ground_truth` (surface samples + winding-number solid
-occupancy), and the per-view grids and Varley flags from the same module, so imported shards
+:func:`scdata.render.groundtruth.object_ground_truth` (surface samples + the binvox-style 256^3
+solid), and the per-view grids and Varley flags from the same module, so imported shards
 match rendered ones.
 """
 
@@ -62,7 +62,7 @@ class VarleyImportConfig:
     cloud_shift: tuple[float, float, float] = (0.0, 0.0, -1.0)
     camera_pose_frame: str = "gazebo"
     n_surface_points: int = 16384
-    occupancy_resolution: int = 96
+    occupancy_resolution: int = 256  # binvox's default, Varley's ground truth
     mesh_up_axis: str = "auto"
     seed: int = 0
     conventions: tuple[str, ...] = CONVENTIONS

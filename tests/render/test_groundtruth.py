@@ -87,11 +87,15 @@ def test_view_grids_conventions_and_varley_filter(sphere_mesh: trimesh.Trimesh) 
     np.testing.assert_allclose(
         np.asarray(v.spec.origin) + v.spec.voxel_size * np.array([20, 20, 18]), (lo + hi) / 2
     )
-    assert (v.gt_filled >= v.gt_surface).all()
+    # Varley's corner rule marks voxels holding a filled voxel's corner: corners sit half a fine
+    # voxel below the centres, so a few surface voxels on the far side stay unmarked
+    assert (v.gt_filled & v.gt_surface).sum() >= 0.9 * v.gt_surface.sum()
+    assert gt.occupancy.method == "binvox_carve_parity" and gt.occupancy.grid.shape == (64,) * 3
     ok, n, inside = varley_filter(v.partial_surface, v.gt_filled)
     assert n == v.partial_surface.sum() and n >= 100 and inside > 0.95 and ok
     h = view_grids("hyperpcr", partial, gt_cam, gt, T)
     assert h.spec is not None and h.spec.out_of_bounds == "clip"
+    assert (h.gt_filled >= h.gt_surface).all()  # the centre rule contains the surface grid
     assert np.isclose(h.spec.voxel_size, np.ptp(gt_cam, axis=0).max() / 40)
     # a partial pushed away from the ground truth fails the filter
     moved = view_grids("varley", partial - np.float32([0, 0, 0.08]), gt_cam, gt, T)

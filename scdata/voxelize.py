@@ -1,0 +1,329 @@
+"""binvox-style voxelization, and Varley's corner rule from a solid into a view's grid.
+
+Varley et al. voxelized each mesh with binvox (defaults: 256^3, z-buffer carving plus parity
+voting) and, per view, moved each filled voxel's *corner* ``index / dims * scale + translate``
+(binvox's ``translate`` = the mesh bounding box's min corner, ``scale`` = its largest extent)
+into the camera frame and floored it into the 40^3 grid with Varley's mask. USN scored
+completions with binvox ``-e`` (exact surface voxels) at 80^3 inside the ground-truth mesh's
+box. The binvox binary cannot be fetched here, so this module rebuilds both with well-kept
+libraries; what no library does is hand-written, and says why:
+
+* exact surface voxels (every voxel a triangle touches, binvox ``-e``): Open3D's
+  ``VoxelGrid.create_from_triangle_mesh_within_bounds`` (a triangle / box overlap test per
+  voxel of each triangle's box). binvox's default (not ``-e``) rasterises the surface with
+  OpenGL instead, which sets a subset of these voxels; the difference is a surface voxel here
+  and there, inside the filled solid either way wherever the mesh is closed;
+* carving (binvox ``-c``: the 6 axis-aligned z-buffers remove every voxel visible from outside
+  along an axis): trimesh's ``fill_orthographic`` on the surface voxels;
+* parity voting (binvox ``-v``): one Open3D ray per voxel column along each axis, all hits
+  listed (``RaycastingScene.list_intersections``); a voxel centre is inside along that axis
+  when an odd number of surface crossings lie before it; inside when 2 of the 3 axes agree.
+  Hand-written on top of the ray caster because no library gives per-column parity.
+  binvox's default uses both methods; a voxel is filled when it is a surface voxel, or when
+  carving keeps it *and* the parity vote puts it inside.
+
+Corner rule (:class:`CornerSet`, :func:`corner_occupancy`): hand-written because it is the
+published arithmetic itself (no library "floors binvox corners into another grid"). Per view
+only a subset of the corners is transformed, chosen so that the marked voxels are *exactly* those
+of all corners (proof in :class:`CornerSet`), which keeps a 256^3 solid's view a few
+milliseconds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import trimesh
+from numpy.typing import NDArray
+
+from scdata.grids import GridSpec, Occupancy
+
+#: binvox's default resolution (Varley's ground truth).
+BINVOX_DIMS = 256
+#: USN's mesh Jaccard resolution (``binvox -pb -e -d 80``).
+USN_DIMS = 80
+BINVOX_METHOD = "binvox_carve_parity"
+
+
+def binvox_spec(
+    lo: NDArray[np.floating[Any]], hi: NDArray[np.floating[Any]], dims: int, frame: str = "object"
+) -> GridSpec:
+    """binvox's grid over the box ``[lo, hi]``: ``translate = lo``, ``scale`` = the largest
+    extent, ``dims`` voxels a side (a cube: shorter sides end before the cube does)."""
+    lo = np.asarray(lo, dtype=np.float64)
+    scale = float((np.asarray(hi, dtype=np.float64) - lo).max())
+    if not (scale > 0 and math.isfinite(scale)):
+        raise ValueError(f"binvox_spec: the box has no extent ({lo} .. {hi})")
+    if dims < 2:
+        raise ValueError(f"binvox_spec: dims must be >= 2, got {dims}")
+    return GridSpec(
+        (float(lo[0]), float(lo[1]), float(lo[2])),
+        scale / dims,
+        (dims,) * 3,
+        "binvox",
+        "drop",
+        frame,
+    )
+
+
+def surface_voxels(mesh: trimesh.Trimesh, spec: GridSpec) -> NDArray[np.bool_]:
+    """Exact surface occupancy (binvox ``-e``): every voxel of ``spec`` a triangle touches.
+
+    Triangles on the grid's far boundary (a face exactly at ``translate + scale``) fall in the
+    last voxel, as binvox keeps every vertex of the normalised mesh inside the unit cube.
+    Triangles outside the grid are ignored.
+    """
+    import open3d as o3d
+
+    V = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+    F = np.ascontiguousarray(mesh.faces, dtype=np.int32)
+    out = np.zeros(spec.shape, dtype=bool)
+    if len(F) == 0:
+        return out
+    om = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(V), o3d.utility.Vector3iVector(F))
+    lo = np.asarray(spec.origin, dtype=np.float64)
+    hi = lo + spec.voxel_size * np.asarray(spec.shape, dtype=np.float64)
+    # Open3D keeps the voxels whose (closed) box a triangle overlaps, but drops a triangle that
+    # lies exactly in a voxel boundary plane (a box mesh's faces on binvox's grid: the min
+    # faces always are). Shifting the grid by a 1e-7 voxel puts such a face in the voxel
+    # floor() gives it, the half-open rule every other index in scdata follows.
+    eps = 1e-7 * spec.voxel_size
+    vg = o3d.geometry.VoxelGrid.create_from_triangle_mesh_within_bounds(
+        om, spec.voxel_size, lo - eps, hi + eps
+    )
+    voxels = vg.get_voxels()
+    if not voxels:
+        return out
+    idx = np.asarray([v.grid_index for v in voxels], dtype=np.int64).reshape(-1, 3)
+    # Index n comes from faces on the far boundary (binvox keeps them in the last voxel).
+    n = np.asarray(spec.shape)
+    keep = ((idx >= -1) & (idx <= n)).all(axis=1)
+    idx = np.clip(idx[keep], 0, n - 1)
+    out[idx[:, 0], idx[:, 1], idx[:, 2]] = True
+    return out
+
+
+def _parity_axis(
+    scene: Any, spec: GridSpec, axis: int, box: NDArray[np.int64]
+) -> NDArray[np.bool_]:
+    """Inside-by-parity along ``axis`` at the voxel centres of the sub-grid ``box`` (3 sizes)."""
+    import open3d
+
+    o3d: Any = open3d  # Open3D's stubs do not accept numpy arrays
+
+    h = spec.voxel_size
+    o = np.asarray(spec.origin, dtype=np.float64)
+    a1, a2 = [a for a in range(3) if a != axis]
+    n1, n2, na = int(box[a1]), int(box[a2]), int(box[axis])
+    c1 = o[a1] + (np.arange(n1) + 0.5) * h
+    c2 = o[a2] + (np.arange(n2) + 0.5) * h
+    ca = o[axis] + (np.arange(na) + 0.5) * h
+    g1, g2 = np.meshgrid(c1, c2, indexing="ij")
+    rays = np.zeros((n1 * n2, 6), dtype=np.float32)
+    start = o[axis] - h
+    rays[:, a1], rays[:, a2], rays[:, axis] = g1.ravel(), g2.ravel(), start
+    rays[:, 3 + axis] = 1.0
+    hits = scene.list_intersections(o3d.core.Tensor(rays))
+    rid = hits["ray_ids"].numpy().astype(np.int64)
+    pos = start + hits["t_hit"].numpy().astype(np.float64)
+    # A ray through an edge shared by two triangles reports it twice: count it once.
+    order = np.lexsort((pos, rid))
+    rid, pos = rid[order], pos[order]
+    dup = np.zeros(len(rid), dtype=bool)
+    dup[1:] = (rid[1:] == rid[:-1]) & (np.abs(pos[1:] - pos[:-1]) < 1e-9 * max(1.0, h))
+    rid, pos = rid[~dup], pos[~dup]
+    # Crossing before centre k <=> searchsorted index <= k; parity = cumulative count mod 2.
+    k = np.searchsorted(ca, pos)
+    counts = np.zeros((n1 * n2, na + 1), dtype=np.int32)
+    np.add.at(counts, (rid, k), 1)
+    par = (np.cumsum(counts[:, :na], axis=1) & 1).astype(bool).reshape(n1, n2, na)
+    perm = [0, 0, 0]
+    perm[a1], perm[a2], perm[axis] = 0, 1, 2
+    return np.transpose(par, perm)
+
+
+def binvox_solid(mesh: trimesh.Trimesh, dims: int = BINVOX_DIMS) -> Occupancy:
+    """binvox's default voxelization of ``mesh`` (carving + parity voting), its own frame.
+
+    The grid is binvox's: ``translate`` = the mesh's bounding-box min corner, ``scale`` = its
+    largest extent, ``dims``^3 voxels; returned as an :class:`~scdata.grids.Occupancy` whose
+    ``spec.origin`` is ``translate`` and ``spec.voxel_size`` is ``scale / dims`` (so a voxel's
+    corner is ``origin + index * voxel_size`` = ``index / dims * scale + translate``).
+    """
+    import open3d
+    from trimesh.voxel.ops import fill_orthographic
+
+    o3d: Any = open3d
+
+    V = np.asarray(mesh.vertices, dtype=np.float64)
+    spec = binvox_spec(V.min(axis=0), V.max(axis=0), dims)
+    surf = surface_voxels(mesh, spec)
+    # Voxels beyond the mesh's box are empty: carve and vote on the occupied sub-grid only.
+    ext = np.ceil((V.max(axis=0) - V.min(axis=0)) / spec.voxel_size - 1e-9).astype(np.int64)
+    box = np.clip(ext, 1, dims)
+    sub = surf[: box[0], : box[1], : box[2]]
+    carved = np.asarray(fill_orthographic(sub), dtype=bool)
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(
+        o3d.core.Tensor(V.astype(np.float32)),
+        o3d.core.Tensor(np.asarray(mesh.faces, dtype=np.uint32)),
+    )
+    votes = sum(_parity_axis(scene, spec, a, box).astype(np.uint8) for a in range(3))
+    solid = np.zeros(spec.shape, dtype=bool)
+    solid[: box[0], : box[1], : box[2]] = sub | (carved & (np.asarray(votes) >= 2))
+    return Occupancy(solid, spec, "filled", BINVOX_METHOD)
+
+
+# -- Varley's corner rule -----------------------------------------------------------------------
+#: Depth (in lattice units) beyond which a corner may be thinned to the 2^l lattice: 3 * 2^l.
+_DEPTH_FACTOR = 3.0
+
+
+@dataclass
+class CornerSet:
+    """The filled voxels' corners of a solid, prepared for many views (object frame).
+
+    Corner of voxel ``q`` (an integer lattice point) = ``origin + q * h``. A view marks its
+    voxel ``V`` when some filled corner floors into it. Transforming all corners (millions at
+    256^3) per view is wasteful: a corner deep inside the solid has filled neighbours that
+    mark the same voxel. With ``d(q)`` the distance (lattice units) from ``q`` to the nearest
+    empty lattice point, level ``l(q)`` is the largest ``l <= L`` with ``d(q) > 3 * 2^l`` (0 if
+    none); the kept corners are those with ``q = 0 mod 2^l(q)`` on every axis. Claim: when the
+    view's voxel edge ``s`` exceeds ``sqrt(3) * 2^L * h``, the kept corners mark exactly the
+    voxels all corners mark. Proof, by induction from the top level down: let ``q`` be a filled
+    corner in ``V`` with level ``l`` and ``m = 2^l``. ``V`` holds an axis-aligned (in ``V``'s
+    frame) cube ``Q`` of edge ``m * sqrt(3) * h < s`` containing ``q``; ``Q`` contains a ball of
+    radius ``m * sqrt(3) / 2`` (the covering radius of the ``m``-lattice), hence a point ``q'`` of
+    the ``m``-lattice, at distance at most ``|Q|``'s diagonal ``3m < d(q)`` from ``q``: ``q'``
+    is filled. If ``l(q') <= l``, ``q'`` is on its own level's lattice and kept; otherwise
+    ``l(q') > l`` and the claim for the higher level gives a kept corner in ``V``.
+    """
+
+    solid: Occupancy
+    _levels: NDArray[np.uint8] = field(init=False, repr=False)
+    _box: NDArray[np.int64] = field(init=False, repr=False)
+    _kept: dict[int, NDArray[np.int16]] = field(default_factory=dict, init=False, repr=False)
+    _cols: dict[int, NDArray[np.float64]] = field(default_factory=dict, init=False, repr=False)
+    max_level: int = 4
+
+    def __post_init__(self) -> None:
+        from scipy.ndimage import distance_transform_edt
+
+        g = np.asarray(self.solid.grid, dtype=bool)
+        nz = np.argwhere(g.any(axis=(1, 2))), np.argwhere(g.any(axis=(0, 2)))
+        nz3 = np.argwhere(g.any(axis=(0, 1)))
+        if len(nz[0]) == 0:
+            self._box = np.zeros((2, 3), dtype=np.int64)
+            self._levels = np.zeros((0, 0, 0), dtype=np.uint8)
+            return
+        lo = np.array([nz[0].min(), nz[1].min(), nz3.min()])
+        hi = np.array([nz[0].max(), nz[1].max(), nz3.max()]) + 1
+        self._box = np.stack([lo, hi])
+        sub = np.pad(g[lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]], 1)
+        depth = distance_transform_edt(sub)[1:-1, 1:-1, 1:-1]  # 0 outside, else >= 1
+        levels = np.zeros(depth.shape, dtype=np.uint8)
+        for lev in range(1, self.max_level + 1):
+            levels[depth > _DEPTH_FACTOR * 2**lev] = lev
+        self._levels = levels
+
+    @property
+    def n_filled(self) -> int:
+        return int(np.count_nonzero(self.solid.grid))
+
+    def level_for(self, voxel_size: float) -> int:
+        """The deepest thinning level valid for a view grid of voxel edge ``voxel_size``."""
+        ratio = voxel_size / self.solid.spec.voxel_size
+        lev = 0
+        while lev < self.max_level and ratio > math.sqrt(3.0) * 2 ** (lev + 1) * (1 + 1e-9):
+            lev += 1
+        return lev
+
+    def columns(self, level: int) -> NDArray[np.float64]:
+        """:meth:`corners` as contiguous (3, K) float64 columns (cached): the per-view input."""
+        key = -1 - level
+        if key not in self._cols:
+            self._cols[key] = np.ascontiguousarray(self.corners(level).T, dtype=np.float64)
+        return self._cols[key]
+
+    def corners(self, level: int) -> NDArray[np.int16]:
+        """Kept corner indices (K, 3) int16 of the solid's lattice at thinning ``level``."""
+        if level not in self._kept:
+            if self._levels.size == 0:
+                self._kept[level] = np.zeros((0, 3), dtype=np.int16)
+                return self._kept[level]
+            lo, hi = self._box
+            solid = np.asarray(self.solid.grid[lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]])
+            lev = np.minimum(self._levels, level)
+            keep = np.zeros(solid.shape, dtype=bool)
+            for lv in range(level + 1):
+                m = 1 << lv
+                on = [((np.arange(a, b) % m) == 0) for a, b in zip(lo, hi, strict=True)]
+                lattice = on[0][:, None, None] & on[1][None, :, None] & on[2][None, None, :]
+                keep |= (lev == lv) & lattice
+            keep &= solid
+            self._kept[level] = (np.argwhere(keep) + lo).astype(np.int16)
+        return self._kept[level]
+
+
+def corner_occupancy(
+    corners: CornerSet | Occupancy,
+    target_from_source: NDArray[np.floating[Any]],
+    spec: GridSpec,
+) -> NDArray[np.bool_]:
+    """Varley's rule: mark each voxel of ``spec`` that a filled voxel's corner floors into.
+
+    ``corners``: a :class:`CornerSet` (fast: a thinned subset with the same result) or the solid
+    itself (every corner). ``target_from_source`` (4 x 4) maps the solid's frame into
+    ``spec``'s (for a view: camera_from_object). ``spec``'s out-of-bounds rule is applied to
+    the corner indices (``varley``: ``index.min() > 0 and index.max() < 40``).
+    """
+    if isinstance(corners, CornerSet):
+        solid = corners.solid
+        q = corners.columns(corners.level_for(spec.voxel_size))
+    else:
+        solid = corners
+        q = np.ascontiguousarray(np.argwhere(np.asarray(solid.grid, dtype=bool)).T, np.float64)
+    return _floor_corners(q, solid.spec, target_from_source, spec)
+
+
+def _floor_corners(
+    q: NDArray[np.float64],
+    source: GridSpec,
+    target_from_source: NDArray[np.floating[Any]],
+    spec: GridSpec,
+) -> NDArray[np.bool_]:
+    """Mark the voxels of ``spec`` holding the lattice points ``q`` (3, K) of ``source``."""
+    out = np.zeros(spec.shape, dtype=bool)
+    if q.shape[1] == 0:
+        return out
+    T = np.asarray(target_from_source, dtype=np.float64)
+    R, t = T[:3, :3], T[:3, 3]
+    h, s = source.voxel_size, spec.voxel_size
+    # u = (R (origin + q h) + t - view_origin) / s, per axis on contiguous columns (a (K, 3)
+    # matrix product is slower in numpy, and BLAS threads fight the render workers).
+    M = R * (h / s)
+    # +1: truncation toward zero then equals floor + 1 for every u > -1 (the only ones kept).
+    b = (R @ np.asarray(source.origin) + t - np.asarray(spec.origin)) / s + 1.0
+    n = np.asarray(spec.shape)
+    first = 1 if spec.out_of_bounds == "drop_first" else 0
+    keep: NDArray[np.bool_] | None = None
+    cols = []
+    for d in range(3):
+        u = q[0] * M[d, 0]
+        u += q[1] * M[d, 1]
+        u += q[2] * M[d, 2]
+        u += b[d]
+        if spec.out_of_bounds == "clip":
+            i = np.clip(np.floor(u, out=u), 1, n[d]).astype(np.int64)
+        else:
+            np.clip(u, -1.0, n[d] + 1.0, out=u)  # keeps the int conversion in range
+            i = u.astype(np.int64)
+            k = (i >= first + 1) & (i <= n[d])
+            keep = k if keep is None else keep & k
+        cols.append(i - 1)
+    lin = (cols[0] * n[1] + cols[1]) * n[2] + cols[2]
+    out.ravel()[lin if keep is None else lin[keep]] = True
+    return out

@@ -1,0 +1,156 @@
+"""The published rules, on hand-built cases where they differ from scdata's earlier ones.
+
+Every expected value is computed here from the published arithmetic (written from its
+description, PROTOCOL.md sections 3 and 6), never from scdata's own functions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from scdata.grids import GridSpec, Occupancy, resample_occupancy
+from scdata.render.groundtruth import ObjectGroundTruth, view_grids
+from scdata.voxelize import CornerSet, binvox_solid, binvox_spec, corner_occupancy
+
+
+def _published_corner_grid(
+    solid: np.ndarray, translate: np.ndarray, scale: float, T: np.ndarray, spec: GridSpec
+) -> np.ndarray:
+    """Varley's ground truth, from its description: each filled voxel's corner
+    index / dims * scale + translate, moved by T, floored into the grid, kept when
+    index.max() < 40 and index.min() > 0 (every row checked on its own)."""
+    dims = solid.shape[0]
+    index = np.argwhere(solid)
+    corners = index / dims * scale + translate
+    p = corners @ T[:3, :3].T + T[:3, 3]
+    idx = np.floor((p - np.asarray(spec.origin)) / spec.voxel_size).astype(int)
+    keep = (idx.max(axis=1) < spec.shape[0]) & (idx.min(axis=1) > 0)
+    out = np.zeros(spec.shape, bool)
+    out[tuple(idx[keep].T)] = True
+    return out
+
+
+def test_corner_inside_centre_outside() -> None:
+    # binvox grid: dims 4, translate 0, scale 0.4 -> voxel edge 0.1; only voxel (1, 1, 1) filled
+    solid = np.zeros((4, 4, 4), bool)
+    solid[1, 1, 1] = True
+    occ = Occupancy(solid, GridSpec((0.0, 0.0, 0.0), 0.1, (4, 4, 4), "binvox", "drop", "object"))
+    view = GridSpec((-0.1, -0.1, -0.1), 0.13, (40, 40, 40), "varley", "drop_first")
+    # its corner (0.1, 0.1, 0.1) floors to (0.1 + 0.1) / 0.13 = 1.54 -> voxel (1, 1, 1), whose
+    # centre -0.1 + 1.5 * 0.13 = 0.095 lies in solid voxel floor(0.95) = 0: empty (and voxel
+    # (2, 2, 2)'s centre 0.225 lies in solid voxel 2: empty too)
+    got = corner_occupancy(occ, np.eye(4), view)
+    assert np.argwhere(got).tolist() == [[1, 1, 1]]
+    assert not resample_occupancy(occ, np.eye(4), view).any()  # the centre rule marks nothing
+    np.testing.assert_array_equal(
+        got, _published_corner_grid(solid, np.zeros(3), 0.4, np.eye(4), view)
+    )
+    # a filled voxel whose corner floors to index 0 is dropped (index.min() > 0)
+    solid[0, 2, 2] = True  # corner (0, 0.2, 0.2) -> floor((0.1, 0.3, 0.3) / 0.13) = (0, 2, 2)
+    occ0 = Occupancy(solid, occ.spec)
+    assert np.argwhere(corner_occupancy(occ0, np.eye(4), view)).tolist() == [[1, 1, 1]]
+
+
+def test_view_grids_varley_uses_the_corner_rule() -> None:
+    solid = np.zeros((4, 4, 4), bool)
+    solid[1, 1, 1] = True
+    occ = Occupancy(solid, GridSpec((0.0, 0.0, 0.0), 0.1, (4, 4, 4), "binvox", "drop", "object"))
+    gt = ObjectGroundTruth(np.zeros((1, 3), np.float32), np.zeros((1, 3), np.float32), occ, True)
+    # a partial whose box puts the varley grid exactly where the test above put it:
+    # voxel = extent / 32 = 0.12 -> extent 3.84; centre at (20, 20, 18) voxels from the origin
+    origin = np.array([-0.1, -0.1, -0.1])
+    centre = origin + 0.12 * np.array([20, 20, 18])
+    half = np.array([1.92, 0.0, 0.0])
+    partial = np.array([centre - half, centre + half], np.float32)
+    far = np.array([[50.0, 50.0, 50.0]])  # ground-truth samples outside the grid
+    v = view_grids("varley", partial, far, gt, np.eye(4))
+    assert v.spec is not None and v.spec.out_of_bounds == "drop_first"
+    np.testing.assert_allclose(v.spec.origin, origin, atol=1e-6)
+    assert v.spec.voxel_size == pytest.approx(0.12)
+    ref = _published_corner_grid(solid, np.zeros(3), 0.4, np.eye(4), v.spec)
+    np.testing.assert_array_equal(v.gt_filled, ref)
+    assert ref.sum() == 1
+
+
+def test_cloud_touching_index_zero_is_dropped() -> None:
+    spec = GridSpec((0.0, 0.0, 0.0), 0.1, (40, 40, 40), "varley", "drop_first")
+    pts = np.array(
+        [
+            [0.05, 1.05, 1.05],  # x index 0: dropped (index.min() > 0 fails)
+            [1.05, 0.0, 1.05],  # y index 0 (on the border): dropped
+            [0.15, 0.15, 0.15],  # (1, 1, 1): kept
+            [3.95, 2.05, 3.95],  # (39, 20, 39): kept
+            [4.0, 1.0, 1.0],  # x index 40: dropped (index.max() < 40 fails)
+        ]
+    )
+    idx = np.floor(pts / 0.1).astype(int)
+    keep = (idx.max(axis=1) < 40) & (idx.min(axis=1) > 0)  # the published mask, row by row
+    assert keep.tolist() == [False, False, True, True, False]
+    got = spec.voxelize(pts)
+    assert sorted(map(tuple, np.argwhere(got).tolist())) == sorted(map(tuple, idx[keep].tolist()))
+    # scdata's earlier rule kept index 0
+    old = GridSpec(spec.origin, spec.voxel_size, spec.shape, "varley", "drop")
+    assert old.voxelize(pts).sum() == 4
+
+
+def test_binvox_solid_of_a_box_by_hand() -> None:
+    # a box 0.2 x 0.125 x 0.067 at dims 20: scale 0.2, voxel 0.01; binvox's translate is the
+    # box's min corner; every voxel the box overlaps is filled: 20 x ceil(12.5) x ceil(6.7)
+    # (the far face along x lies on the grid's end: binvox keeps it in the last voxel)
+    box = trimesh.creation.box((0.2, 0.125, 0.067))
+    box.apply_translation([0.3, -0.2, 0.1])
+    occ = binvox_solid(box, 20)
+    np.testing.assert_allclose(occ.spec.origin, [0.2, -0.2625, 0.0665], atol=1e-12)
+    assert occ.spec.voxel_size == pytest.approx(0.01) and occ.spec.shape == (20, 20, 20)
+    expect = np.zeros((20, 20, 20), bool)
+    expect[:20, :13, :7] = True
+    np.testing.assert_array_equal(occ.grid, expect)
+
+
+def test_binvox_solid_sphere_volume_and_hollow_cavity() -> None:
+    sphere = trimesh.creation.icosphere(subdivisions=4, radius=0.1)
+    occ = binvox_solid(sphere, 64)
+    h = occ.spec.voxel_size
+    vol = occ.grid.sum() * h**3
+    # surface voxels add about half a voxel shell: between the ball and the ball grown by h
+    assert 4 / 3 * np.pi * 0.1**3 < vol < 4 / 3 * np.pi * (0.1 + h) ** 3
+    # a closed cavity (a sphere inside a sphere, inner faces reversed) is carved by neither
+    # method from outside, but parity voting leaves it empty: binvox's "both" is parity & carving
+    inner = trimesh.creation.icosphere(subdivisions=3, radius=0.05)
+    inner.invert()
+    shell = trimesh.util.concatenate([sphere, inner])
+    hollow = binvox_solid(shell, 64)
+    assert not hollow.grid[32, 32, 32] and occ.grid[32, 32, 32]
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_thinned_corners_mark_exactly_what_all_corners_mark(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    mesh = trimesh.creation.capsule(height=0.12, radius=0.04)
+    occ = binvox_solid(mesh, 64)
+    cs = CornerSet(occ)
+    ext = float(np.ptp(mesh.vertices, axis=0).max())
+    levels = set()
+    for u in (0.3, 0.9, 1.9, 2.5, 3.6, 5.0, 7.5, 9.0):  # view voxel / solid voxel = 2 u
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        T = np.eye(4)
+        T[:3, :3] = q * np.sign(np.linalg.det(q))
+        T[:3, 3] = [0.0, 0.0, 1.0]
+        s = ext * u * rng.uniform(0.9, 1.1) / 32
+        o = np.array([0.0, 0.0, 1.0]) - s * np.array([20, 20, 18]) + rng.uniform(-s, s, 3)
+        spec = GridSpec(tuple(o), s, (40, 40, 40), "varley", "drop_first")
+        levels.add(cs.level_for(s))
+        fast = corner_occupancy(cs, T, spec)
+        ref = _published_corner_grid(occ.grid, np.asarray(occ.spec.origin), ext, T, spec)
+        np.testing.assert_array_equal(fast, ref)
+    assert levels == {0, 1, 2, 3}  # every thinning level was checked
+    assert len(cs.corners(3)) < len(cs.corners(1)) < cs.n_filled
+
+
+def test_binvox_spec_is_binvox_normalisation() -> None:
+    spec = binvox_spec(np.array([-1.0, 0.0, 2.0]), np.array([1.0, 0.5, 2.5]), 256)
+    assert spec.origin == (-1.0, 0.0, 2.0) and spec.voxel_size == 2.0 / 256
+    with pytest.raises(ValueError, match="no extent"):
+        binvox_spec(np.zeros(3), np.zeros(3), 256)
