@@ -9,10 +9,12 @@ Server layout (that of the YCB project's own download script, ``ycb_downloader.p
 (``poisson`` and ``tsdf`` come in one Berkeley archive; only the chosen kind's folder is
 extracted.) Files land in ``<out>/archives/<archive name>`` and ``<out>/<id>/<kind>/``.
 
-What is trusted: HTTPS from the official server (:data:`DEFAULT_BASE_URL`). The SHA-256 of
-every archive is recorded in ``<out>/fetch_manifest.json`` on its first download (trust on
-first use) and checked on every rerun: a local archive that no longer matches is fetched
-again, and a server file that differs from the recorded one is an error.
+What is trusted: a SHA-256 given by the caller (``expected_sha256``: a recipe's pin) is checked
+before an archive is used, and a mismatch is refused. Without one, HTTPS from the official server
+(:data:`DEFAULT_BASE_URL`) is trusted on first use, and said so: the archive's SHA-256 is
+recorded in ``<out>/fetch_manifest.json`` with a warning (``log``), and checked on every rerun:
+a local archive that no longer matches is fetched again, and a server file that differs from the
+recorded one is an error.
 
 Downloads resume: bytes go to ``<archive>.part`` and a rerun asks for the rest with an HTTP
 ``Range`` request. Extraction never writes outside the target folder: every member is checked
@@ -236,6 +238,37 @@ def download(
     return dest
 
 
+def verified_download(
+    url: str,
+    dest: Path,
+    sha256: str | None,
+    progress: bool = True,
+    timeout: float = 60.0,
+) -> tuple[str, bool]:
+    """``dest`` holding ``url``'s bytes checked against ``sha256`` before anyone uses them.
+
+    An existing ``dest`` is hashed first: a match is used as is (no download); otherwise it is
+    (re)downloaded, resuming ``dest.part``. ``sha256`` None (unpinned): whatever arrives is
+    accepted and the caller must record and say so. Returns (the file's SHA-256, downloaded?).
+    A mismatch deletes the download and raises :class:`FetchError` naming the URL, the file and
+    both hashes: nothing unverified is left under ``dest``'s name.
+    """
+    if dest.is_file():
+        have = sha256_of(dest)
+        if sha256 is None or have == sha256:
+            return have, False
+        dest.unlink()  # changed on disk since it was verified: fetch it again
+    download(url, dest, progress, timeout)
+    got = sha256_of(dest)
+    if sha256 is not None and got != sha256:
+        dest.unlink()
+        raise FetchError(
+            f"{url}: downloaded file {dest.name} has SHA-256 {got}, the recipe pins {sha256}: "
+            "refused and deleted (nothing was made from it)"
+        )
+    return got, True
+
+
 # ---------------------------------------------------------------------------------------------
 # safe extraction
 
@@ -397,6 +430,8 @@ class FetchResult:
     folder: Path | None = None
     archive_sha256: str | None = None
     error: str | None = None
+    #: True when this run trusted an unpinned archive on first use (and recorded its hash).
+    first_use: bool = False
 
 
 def fetch_ycb(
@@ -407,8 +442,11 @@ def fetch_ycb(
     progress: bool = True,
     log: Callable[[str], None] | None = None,
     timeout: float = 60.0,
+    expected_sha256: dict[str, str] | None = None,
 ) -> list[FetchResult]:
     """Fetch ``kind`` meshes of ``objects`` (default: all the server lists) into ``out_dir``.
+
+    ``expected_sha256``: archive file name -> pinned SHA-256, checked before extraction.
 
     Resumable and idempotent: complete, checksum-verified objects are skipped. One failing
     object is reported and the others go on. See the module docstring for what is trusted.
@@ -431,7 +469,15 @@ def fetch_ycb(
         manifest = _read_manifest(out)
         for o in ids:
             try:
-                results.append(_fetch_one(o, kind, out, base_url, manifest, progress, timeout))
+                r = _fetch_one(
+                    o, kind, out, base_url, manifest, progress, timeout, expected_sha256 or {}
+                )
+                results.append(r)
+                if r.first_use and log is not None:
+                    log(
+                        f"WARNING: {o}/{kind}: no pinned SHA-256; trusting the first download "
+                        f"({r.archive_sha256}), recorded in {out / MANIFEST} and checked from now on"
+                    )
             except FetchError as e:
                 results.append(FetchResult(o, kind, "failed", error=str(e)))
             finally:
@@ -447,6 +493,7 @@ def _fetch_one(
     manifest: dict[str, Any],
     progress: bool,
     timeout: float,
+    expected: dict[str, str] | None = None,
 ) -> FetchResult:
     url = archive_url(o, kind, base_url)
     name = posixpath.basename(url)
@@ -463,6 +510,13 @@ def _fetch_one(
     if not archive.exists():
         download(url, archive, progress, timeout, desc=name)
     sha = sha256_of(archive)
+    pin = (expected or {}).get(name)
+    if pin is not None and pin != sha:
+        archive.unlink()
+        raise FetchError(
+            f"{url}: SHA-256 {sha} differs from the pinned {pin}; refused and deleted, "
+            "nothing extracted"
+        )
     if rec is not None and rec["sha256"] != sha:
         bad = archive.with_name(archive.name + ".mismatch")
         os.replace(archive, bad)
@@ -496,10 +550,11 @@ def _fetch_one(
             "url": url,
             "sha256": sha,
             "bytes": archive.stat().st_size,
+            "pinned": pin is not None,
             "first_fetched_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         }
     manifest["extracted"][key] = sha
-    return FetchResult(o, kind, "fetched", folder, sha)
+    return FetchResult(o, kind, "fetched", folder, sha, first_use=rec is None and pin is None)
 
 
 def remove_scratch(out_dir: str | os.PathLike[str]) -> None:

@@ -16,6 +16,7 @@ VERBS = (
     "demo",
     "render",
     "split",
+    "build",
     "info",
     "verify",
     "import_",

@@ -69,6 +69,9 @@ class RenderConfig:
     noise: NoiseConfig | None = None
     seed: int = 0
     load: LoadOptions = field(default_factory=LoadOptions)
+    #: Labels stored in the shard's config but not part of its content or hash (a recipe build
+    #: records its recipe's hash here), as (key, value) pairs.
+    provenance: tuple[tuple[str, str], ...] = ()
 
     def __post_init__(self) -> None:
         check_conventions(self.conventions, "RenderConfig.conventions")
@@ -112,6 +115,7 @@ class RenderConfig:
     def content_hash(self) -> str:
         d = self.content_dict()
         d.pop("renderer")
+        d.pop("provenance")
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
 

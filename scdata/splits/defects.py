@@ -207,3 +207,43 @@ def merge(*groups: Sequence[Defect]) -> list[Defect]:
             if d not in out:
                 out.append(d)
     return out
+
+
+def correct_lists(lists: Any) -> tuple[Any, list[str]]:
+    """A published list with its defects corrected, and one note per correction.
+
+    Duplicates are listed once; an object listed both for training (``train_views`` /
+    ``holdout_views`` / ``val``) and in ``holdout_models`` stays a holdout model only (so the
+    holdout set is as published and unseen in training). ``lists`` is a
+    :class:`~scdata.splits.assign.SplitLists`; a new one is returned.
+    """
+    from scdata.splits.assign import SplitLists
+
+    notes: list[str] = []
+    for split, d in lists.duplicates.items():
+        for n, k in d.items():
+            notes.append(f"{n}: listed {k} times in {split}, kept once")
+    hold = set(lists.objects.get("holdout_models", []))
+    objects: dict[str, list[str]] = {}
+    for split, names in lists.objects.items():
+        if split in TRAINING_SIDE:
+            moved = [n for n in names if n in hold]
+            for n in moved:
+                notes.append(f"{n}: in {split} and holdout_models, kept in holdout_models only")
+            names = [n for n in names if n not in hold]
+        objects[split] = list(names)
+    hold_s = {s.rpartition("/")[0] for s in lists.samples.get("holdout_models", [])} | hold
+    samples: dict[str, list[str]] = {}
+    for split, sids in lists.samples.items():
+        if split in TRAINING_SIDE:
+            gone = sorted({s.rpartition("/")[0] for s in sids if s.rpartition("/")[0] in hold_s})
+            for n in gone:
+                notes.append(f"{n}: views in {split} and holdout_models, kept in holdout_models only")
+            sids = [s for s in sids if s.rpartition("/")[0] not in hold_s]
+        samples[split] = list(sids)
+    return (
+        SplitLists(
+            objects=objects, samples=samples, source=lists.source, meta=dict(lists.meta)
+        ),
+        notes,
+    )

@@ -51,7 +51,7 @@ import functools
 import json
 import os
 import re
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -82,10 +82,13 @@ MAX_LIST_BYTES = 512 << 20
 _ORIGINAL_FILE = re.compile(r"(?:^|/)([^/]+)/pointclouds/_(\d+)_(\d+)_(\d+)_[^/]*$")
 
 
-def read_list_file(path: str | os.PathLike[str], as_published: bool = False) -> SplitLists:
+def read_list_file(
+    path: str | os.PathLike[str], as_published: bool = False, groups: Sequence[str] = ()
+) -> SplitLists:
     """Read a split list: YAML (``.yml``/``.yaml``: USN's list or USN's built split), JSON, or a
     folder of Varley's per-split text files. ``as_published``: keep duplicates (recorded in
-    :attr:`SplitLists.duplicates`) instead of refusing them."""
+    :attr:`SplitLists.duplicates`) instead of refusing them. ``groups``: read only these groups
+    of a grouped YAML (e.g. ``ycb_objects`` of USN's list)."""
     p = Path(path)
     if p.is_dir():
         return read_text_lists(p, as_published)
@@ -113,6 +116,11 @@ def read_list_file(path: str | os.PathLike[str], as_published: bool = False) -> 
             data = json.loads(text)
     except Exception as e:  # yaml.YAMLError / json.JSONDecodeError
         raise SplitError(f"{p}: cannot parse list file ({e})") from None
+    if groups:
+        if not isinstance(data, Mapping) or any(g not in data for g in groups):
+            have = ", ".join(map(str, data)) if isinstance(data, Mapping) else "none"
+            raise SplitError(f"{p}: no group(s) {', '.join(groups)} (groups: {have})")
+        data = {g: data[g] for g in groups}
     if is_yaml:
         return parse_yaml_lists(data, str(p), as_published)
     return parse_json_lists(data, str(p), as_published)
