@@ -209,6 +209,31 @@ def test_checksums_verified_on_rerun(server: Server, tmp_path: Path) -> None:
     assert (out / oid / "google_16k" / "textured.obj").read_bytes() == OBJ_TEXT + b"#0"
 
 
+def test_first_use_is_said_and_pins_are_checked(server: Server, tmp_path: Path) -> None:
+    import hashlib
+
+    oid = "004_sugar_box"
+    serve_ycb(server, [oid])
+    logs: list[str] = []
+    (r,) = fetch_ycb([oid], tmp_path / "a", base_url=server.url, progress=False, log=logs.append)
+    assert r.first_use and [m for m in logs if "no pinned SHA-256" in m and r.archive_sha256 in m]
+    logs.clear()
+    (r2,) = fetch_ycb([oid], tmp_path / "a", base_url=server.url, progress=False, log=logs.append)
+    assert r2.status == "present" and not r2.first_use and logs == []
+    name = f"{oid}_google_16k.tgz"
+    good = hashlib.sha256((tmp_path / "a" / "archives" / name).read_bytes()).hexdigest()
+    (r3,) = fetch_ycb(
+        [oid], tmp_path / "b", base_url=server.url, progress=False, log=logs.append,
+        expected_sha256={name: good},
+    )  # fmt: skip
+    assert r3.status == "fetched" and not r3.first_use and logs == []
+    (r4,) = fetch_ycb(
+        [oid], tmp_path / "c", base_url=server.url, progress=False, expected_sha256={name: "0" * 64}
+    )
+    assert r4.status == "failed" and "differs from the pinned" in (r4.error or "")
+    assert not (tmp_path / "c" / "archives" / name).exists() and not (tmp_path / "c" / oid).exists()
+
+
 def test_poisson_kind_extracts_only_its_folder(server: Server, tmp_path: Path) -> None:
     oid = "005_tomato_soup_can"
     server.put(

@@ -424,11 +424,8 @@ def _build_split(
     res: BuildResult,
     say: Log,
 ) -> None:
-    from scdata.splits.assign import SplitConfig, SplitError, assign
-    from scdata.splits.defects import correct_lists
     from scdata.splits.inspect import verify
-    from scdata.splits.lists import read_list_file
-    from scdata.splits.writer import MANIFEST_NAME, scan_shards, write_splits
+    from scdata.splits.writer import MANIFEST_NAME
 
     folder = out / "splits" / spec.name
     sig = split_signature(recipe, spec, sigs)
@@ -436,8 +433,47 @@ def _build_split(
     if rec.get("signature") == sig and (folder / MANIFEST_NAME).is_file():
         res.splits_reused.append(spec.name)
         return
+    defects = write_recipe_split(recipe, spec, out / "shards", folder, set(sigs), say)
+    problems = verify(folder)
+    if problems:
+        raise BuildError(
+            f"split {spec.name}: verify found {len(problems)} problem(s): "
+            + "; ".join(map(str, problems[:5]))
+        )
+    record["splits"][spec.name] = {
+        "signature": sig,
+        "folder": f"splits/{spec.name}",
+        "recipe_sha256": recipe.sha256,
+        "verified_utc": _now(),
+        "defects": [d.to_dict() for d in defects],
+    }
+    _write_record(out, record)
+    res.splits_written.append(spec.name)
+
+
+def write_recipe_split(
+    recipe: Recipe,
+    spec: SplitSpec,
+    shards: str | os.PathLike[str],
+    folder: str | os.PathLike[str],
+    objects: set[str] | None = None,
+    log: Log | None = None,
+) -> list[Any]:
+    """Write one of ``recipe``'s splits of the shards in ``shards`` (only ``objects``, default
+    all) into ``folder``; returns its defects (a list kept as published).
+
+    A list naming objects the recipe does not build (``unavailable``, or another group) is cut
+    to the built ones and the manifest's ``list_meta.not_built`` says which and why; with
+    ``correct`` the list's defects are corrected first (``list_meta.corrections``).
+    """
+    from scdata.splits.assign import SplitConfig, SplitError, assign
+    from scdata.splits.defects import correct_lists
+    from scdata.splits.lists import read_list_file
+    from scdata.splits.writer import scan_shards, write_splits
+
+    say = log or (lambda m: None)
     cfg = SplitConfig(**spec.config)
-    entries = [e for e in scan_shards(out / "shards") if e.info.name in sigs]
+    entries = [e for e in scan_shards(shards) if objects is None or e.info.name in objects]
     names = {e.info.name for e in entries}
     lp = _list_path(recipe, spec)
     lists = None
@@ -457,11 +493,11 @@ def _build_split(
                     k: [s for s in v if s.rpartition("/")[0] in names]
                     for k, v in lists.samples.items()
                 }
-                lists.duplicates = {
+                dups = {
                     k: {n: c for n, c in d.items() if n.partition("/")[0] in names}
                     for k, d in lists.duplicates.items()
                 }
-                lists.duplicates = {k: d for k, d in lists.duplicates.items() if d}
+                lists.duplicates = {k: d for k, d in dups.items() if d}
                 say(
                     f"split {spec.name}: {len(dropped)} listed object(s) not built: "
                     + ", ".join(f"{n} ({r})" for n, r in meta["not_built"].items())
@@ -481,23 +517,9 @@ def _build_split(
         )
     except SplitError as e:
         raise BuildError(f"split {spec.name}: {e}") from None
-    problems = verify(folder)
-    if problems:
-        raise BuildError(
-            f"split {spec.name}: verify found {len(problems)} problem(s): "
-            + "; ".join(map(str, problems[:5]))
-        )
-    record["splits"][spec.name] = {
-        "signature": sig,
-        "folder": f"splits/{spec.name}",
-        "recipe_sha256": recipe.sha256,
-        "verified_utc": _now(),
-        "defects": [d.to_dict() for d in a.defects],
-    }
-    _write_record(out, record)
-    res.splits_written.append(spec.name)
     for d in a.defects:
         say(f"split {spec.name}: kept as published: {d.message}")
+    return list(a.defects)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -238,12 +238,12 @@ def correct_lists(lists: Any) -> tuple[Any, list[str]]:
         if split in TRAINING_SIDE:
             gone = sorted({s.rpartition("/")[0] for s in sids if s.rpartition("/")[0] in hold_s})
             for n in gone:
-                notes.append(f"{n}: views in {split} and holdout_models, kept in holdout_models only")
+                notes.append(
+                    f"{n}: views in {split} and holdout_models, kept in holdout_models only"
+                )
             sids = [s for s in sids if s.rpartition("/")[0] not in hold_s]
         samples[split] = list(sids)
     return (
-        SplitLists(
-            objects=objects, samples=samples, source=lists.source, meta=dict(lists.meta)
-        ),
+        SplitLists(objects=objects, samples=samples, source=lists.source, meta=dict(lists.meta)),
         notes,
     )
