@@ -2,7 +2,7 @@
 # One-command set-up for a fresh machine, then the main job or the test suite.
 #
 #   bash scripts/bootstrap.sh demo   # set up, then render + split + score + benchmark the built-in objects
-#   bash scripts/bootstrap.sh test   # set up with the test tools (and torch), then lint, type-check and run the tests
+#   bash scripts/bootstrap.sh test   # set up with the test tools (torch, the grasp extra), then lint, type-check and run the tests
 #
 # Set-up: a virtual environment in .venv (override with SCDATA_VENV), scdata installed into it
 # (editable), and, when run as root on Debian/Ubuntu, the system libraries it can use:
@@ -46,7 +46,8 @@ case "$mode" in
     exec "$VENV/bin/scdata" demo "$@"
     ;;
   test)
-    setup "[test,distributed]"
+    # grasp: MuJoCo + CoACD (binary wheels from PyPI), so the grasp tests run here too
+    setup "[test,distributed,grasp]"
     # The reference model's tests need torch (the optional extra scdata[model]). torch 2.13.0 is
     # the CPU build on this project's machines; SCDATA_NO_TORCH=1 skips it (those tests skip).
     if [ -z "${SCDATA_NO_TORCH:-}" ] && ! "$VENV/bin/python" -c "import torch" 2>/dev/null; then

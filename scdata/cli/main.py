@@ -23,6 +23,7 @@ VERBS = (
     "score",
     "compare",
     "bench",
+    "grasp",
     "train",
     "fetch",
 )

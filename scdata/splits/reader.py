@@ -364,6 +364,10 @@ class Split:
     def object_names(self) -> list[str]:
         return list(self._obj_names)
 
+    def object_mesh_sha256(self) -> dict[str, str]:
+        """Object name -> the sha256 of the mesh its shard was rendered from."""
+        return {n: _s(h) for n, h in zip(self._obj_names, self._ds("objects/mesh_sha256")[()])}
+
     @property
     def manifest(self) -> dict[str, Any] | None:
         """The ``manifest.json`` next to the file, if any."""

@@ -1,0 +1,147 @@
+"""The grasp metric on analytic cases where the answer is known, and end to end on a small
+rendered split of built-in objects (needs the extra scdata[grasp]: mujoco, coacd)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+pytest.importorskip("mujoco", reason="the grasp metric needs scdata[grasp] (mujoco)")
+pytest.importorskip("coacd", reason="the grasp metric needs scdata[grasp] (coacd)")
+
+from scdata.grasp import missing_packages
+from scdata.grasp.decompose import DecompositionConfig, object_body
+from scdata.grasp.gripper import GripperSpec
+from scdata.grasp.planner import PlannerConfig, plan_grasps, planner_rng
+from scdata.grasp.run import GraspConfig
+from scdata.grasp.simulate import GraspSimulator, SimConfig
+from scdata.objects import mesh_sha256
+
+AT_1M = np.eye(4)
+AT_1M[:3, 3] = (0.0, 0.0, 1.0)  # the object 1 m in front of the camera, as in the protocol
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("coacd_cache")
+
+
+def body_of(mesh: trimesh.Trimesh, cache: Path, name: str = "obj"):  # type: ignore[no-untyped-def]
+    return object_body(name, mesh, mesh_sha256(mesh), DecompositionConfig(), cache)
+
+
+def surface(mesh: trimesh.Trimesh, T: np.ndarray, n: int = 8000, seed: int = 1) -> np.ndarray:
+    pts, _ = trimesh.sample.sample_surface(mesh, n, seed=seed)
+    return np.asarray(pts) @ T[:3, :3].T + T[:3, 3]
+
+
+def test_extra_installed_and_gripper_geometry() -> None:
+    assert missing_packages() == []
+    g = GripperSpec()
+    assert g.max_opening == 0.085 and g.pad_width == 0.022 and g.pad_length == 0.0375
+    boxes = {n: (lo, hi) for n, lo, hi in g.boxes(g.max_opening / 2)}
+    assert boxes["finger_neg"][1][0] == pytest.approx(-0.0425)  # inner faces 85 mm apart
+    assert boxes["finger_pos"][0][0] == pytest.approx(0.0425)
+    assert boxes["finger_pos"][1][2] == pytest.approx(0.0375 / 2)  # pads centred on the TCP
+    swept = {n: (lo, hi) for n, lo, hi in g.boxes(0.01, sweep=0.1)}
+    assert swept["palm"][0][2] == pytest.approx(boxes["palm"][0][2] - 0.1)
+    with pytest.raises(ValueError, match="max_opening"):
+        GripperSpec(max_opening=85.0)
+
+
+def test_cube_mass_and_cached_decomposition(cache: Path) -> None:
+    cube = trimesh.creation.box((0.05, 0.05, 0.05))
+    a = body_of(cube, cache)
+    assert len(a.pieces) == 1 and a.mass_from == "mesh"
+    assert a.mass == pytest.approx(500.0 * 0.05**3)  # density x volume
+    assert a.inertia[0, 0] == pytest.approx(a.mass * (0.05**2 + 0.05**2) / 12)
+    b = body_of(cube, cache)
+    assert b.info["cached"] and b.cache_key == a.cache_key
+    assert np.array_equal(a.pieces[0][0], b.pieces[0][0])
+    other = object_body("obj", cube, mesh_sha256(cube), DecompositionConfig(threshold=0.1), cache)
+    assert other.cache_key != a.cache_key and not other.info["cached"]
+
+
+def test_cube_holds_with_friction_and_slips_without(cache: Path) -> None:
+    """A 5 cm cube grasped across two faces (closing along the camera x, approach along z,
+    gravity along +y: the pads hold it by friction alone)."""
+    body = body_of(trimesh.creation.box((0.05, 0.05, 0.05)), cache)
+    R, c = np.eye(3), np.array([0.0, 0.0, 1.0])
+    held = GraspSimulator(body, config=SimConfig(friction=0.75)).run(AT_1M, R, c)
+    assert held.outcome == "success" and held.success
+    # the pads touched the two faces at x = -/+ 2.5 cm (a few mm of soft-contact penetration)
+    assert held.achieved_contacts[:, 0] == pytest.approx([-0.025, 0.025], abs=0.003)
+    assert held.opening == pytest.approx(0.05, abs=0.006)
+    assert held.displacement < 0.005
+    slip = GraspSimulator(body, config=SimConfig(friction=0.0)).run(AT_1M, R, c)
+    assert slip.outcome == "slipped" and not slip.success
+    assert slip.displacement > 0.05
+    # the same gripper 1 cm off the cube's side: it closes on nothing
+    miss = GraspSimulator(body).run(AT_1M, R, c + np.array([0.0, 0.0, -0.05]))
+    assert miss.outcome == "no_contact"
+    # a 10 cm cube is wider than the opening: the fingers run into it on the way in
+    big = body_of(trimesh.creation.box((0.10, 0.10, 0.10)), cache, "big_cube")
+    hit = GraspSimulator(big).run(AT_1M, R, c)
+    assert hit.outcome == "collision_on_approach"
+    assert hit.collision_point[2] == pytest.approx(0.95, abs=0.002)  # the cube's front face
+
+
+def test_planner_on_the_cube_is_antipodal(cache: Path) -> None:
+    cube = trimesh.creation.box((0.05, 0.05, 0.05))
+    plan = plan_grasps(surface(cube, AT_1M), 5, rng=planner_rng(0, "cube"))
+    assert len(plan.grasps) == 5
+    for g in plan.grasps:
+        assert g.width == pytest.approx(0.05, abs=0.004)
+        assert g.quality > 0.95
+        assert abs(float(np.max(np.abs(g.rotation[:, 0])))) > 0.95  # closing along a face normal
+        assert np.allclose(g.rotation.T @ g.rotation, np.eye(3), atol=1e-9)
+        assert np.linalg.det(g.rotation) == pytest.approx(1.0)
+    sim = GraspSimulator(body_of(cube, cache))
+    assert all(sim.run(AT_1M, g.rotation, g.center).success for g in plan.grasps)
+
+
+def test_12cm_sphere_has_no_candidate() -> None:
+    sphere = trimesh.creation.icosphere(subdivisions=4, radius=0.06)
+    plan = plan_grasps(surface(sphere, AT_1M), 5, rng=planner_rng(0, "sphere"))
+    assert plan.grasps == []
+    assert plan.n_candidates > 0 and plan.n_collision_free == 0  # considered, all collide
+
+
+def test_deep_box_partial_collides_with_the_hidden_back(cache: Path) -> None:
+    """A 5 x 5 x 20 cm box seen face-on: the partial view is its front face only, a sheet with
+    nothing behind; grasps planned on it reach behind the face into the real box."""
+    box = trimesh.creation.box((0.05, 0.05, 0.20))
+    sim = GraspSimulator(body_of(box, cache, "deep_box"))
+    outcomes: dict[str, list[str]] = {"partial": [], "oracle": []}
+    for k, roll in enumerate((0.0, 0.5, 1.1)):
+        T = AT_1M.copy()
+        T[:3, :3] = trimesh.transformations.rotation_matrix(roll, [0, 0, 1])[:3, :3]
+        full = surface(box, T, 12000, seed=k)
+        front = full[full[:, 2] < 0.9 + 1e-6]  # the face at z = 1 - 0.1 m, facing the camera
+        assert len(front) > 100
+        for name, cloud in (("partial", front), ("oracle", full)):
+            plan = plan_grasps(cloud, 5, rng=planner_rng(0, f"{name}{k}"))
+            outcomes[name] += [sim.run(T, g.rotation, g.center).outcome for g in plan.grasps]
+    share = {n: o.count("collision_on_approach") / max(1, len(o)) for n, o in outcomes.items()}
+    assert len(outcomes["partial"]) >= 10 and len(outcomes["oracle"]) >= 10
+    assert share["partial"] >= 0.8 and share["oracle"] <= 0.2
+    assert outcomes["oracle"].count("success") >= 0.7 * len(outcomes["oracle"])
+
+
+def test_config_validation() -> None:
+    with pytest.raises(ValueError, match="top_k"):
+        GraspConfig(top_k=0)
+    with pytest.raises(ValueError, match="approach_distance"):
+        GraspConfig(planner=PlannerConfig(approach_distance=0.05))
+    with pytest.raises(ValueError, match="confidence"):
+        plan_grasps(np.zeros((50, 3)), 1, config=PlannerConfig(rank="confidence"))
+    with pytest.raises(ValueError, match="shake"):
+        SimConfig(shake=(("w", 1.0, 1.0),))
+    assert math.isclose(
+        SimConfig.from_dict(json.loads(json.dumps(SimConfig().to_dict()))).friction, 0.75
+    )
