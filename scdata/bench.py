@@ -60,8 +60,12 @@ from scdata.adapters.prepare import completion_points, prepare_input, to_complet
 from scdata.adapters.registry import load_adapter, unique_names
 from scdata.adapters.sampling import SamplerConfig
 from scdata.completion import Completion
+from scdata.metrics.confidence import Calibration, PrecisionCurve
 from scdata.metrics.scoring import (
     ScoreConfig,
+    _pool_extras,
+    _pooled_results,
+    _score,
     atomic_write_text,
     read_rows_csv,
     score_columns,
@@ -124,9 +128,14 @@ def worker_adapter(ref: AdapterRef) -> Adapter:
 @dataclass(frozen=True)
 class BenchConfig:
     """How a bench runs. ``limit``: at most this many samples per split (seeded random subset,
-    seed ``seed`` and the split name); ``gallery``: samples per gallery (picked from the last
-    split, the same for every adapter); ``score_workers``: threads scoring while the model
-    runs; ``sampler``: the base sampler settings for implicit outputs (None: the paper's)."""
+    seed ``seed`` and the split name); ``gallery``: the gallery shows, per model, its
+    ``gallery`` best, its median and its ``gallery`` worst samples of the last split by the
+    headline Jaccard (:func:`scdata.report.gallery.choose_gallery`; 0: no gallery); their
+    completions are made again after scoring (a second, small pass). ``save_completions``:
+    write every completion in the layout ``scdata score`` reads
+    (``completions/<adapter>/<split>/<object>/<view id>.npy``, camera frame);
+    ``score_workers``: threads scoring while the model runs; ``sampler``: the base sampler
+    settings for implicit outputs (None: the paper's)."""
 
     splits: tuple[str, ...] = DEFAULT_SPLITS
     limit: int | None = None
@@ -135,7 +144,8 @@ class BenchConfig:
     chunk_size: int = 128
     score: ScoreConfig = field(default_factory=ScoreConfig)
     sampler: SamplerConfig | None = None
-    gallery: int = 4
+    gallery: int = 1
+    save_completions: bool = False
     score_workers: int = 2
     resume: bool = True
     progress: bool = True
@@ -147,6 +157,8 @@ class BenchConfig:
             raise ValueError(f"BenchConfig: limit must be >= 1, got {self.limit}")
         if self.batch_size < 1 or self.chunk_size < 1 or self.score_workers < 1:
             raise ValueError("BenchConfig: batch_size, chunk_size, score_workers must be >= 1")
+        if self.gallery < 0:
+            raise ValueError(f"BenchConfig: gallery must be >= 0, got {self.gallery}")
 
 
 @dataclass
@@ -169,7 +181,9 @@ class Timings:
 
 @dataclass
 class RunResult:
-    """One (adapter, split): its rows, timings, failure count and resume bookkeeping."""
+    """One (adapter, split): its rows, timings, failure count, resume bookkeeping, and the
+    pooled precision-vs-confidence curve (completions with per-point confidence) and
+    calibrations (probability grids, per convention), as in ``scdata score``."""
 
     adapter: str
     split: str
@@ -177,6 +191,8 @@ class RunResult:
     timings: Timings
     chunks_total: int
     chunks_resumed: int
+    confidence_curve: PrecisionCurve | None = None
+    calibrations: dict[str, Calibration] = field(default_factory=dict)
 
     @property
     def n_failed(self) -> int:
@@ -191,7 +207,10 @@ class BenchResult:
     splits: list[str]
     runs: list[RunResult]
     split_paths: dict[str, Path]
-    gallery: dict[str, list[int]]  # split -> sample indices shown
+    gallery: dict[str, list[int]]  # split -> sample indices shown (the union over models)
+    #: adapter -> its chosen samples (:class:`~scdata.report.gallery.GalleryPick`, sample index)
+    gallery_picks: dict[str, list[tuple[Any, int]]] = field(default_factory=dict)
+    gallery_metric: str = ""
 
     @property
     def rows(self) -> list[dict[str, Any]]:
@@ -290,12 +309,10 @@ def _complete_batch(
     return res, time.perf_counter() - t0
 
 
-def _score_timed(
-    sample: Sample, comp: Completion, cfg: ScoreConfig
-) -> tuple[dict[str, Any], float]:
+def _score_timed(sample: Sample, comp: Completion, cfg: ScoreConfig) -> tuple[Any, float]:
     t0 = time.perf_counter()
-    row = score_sample(sample, comp, cfg)
-    return row, time.perf_counter() - t0
+    row_extras = _score(sample, comp, cfg)
+    return row_extras, time.perf_counter() - t0
 
 
 def run_chunk(
@@ -308,12 +325,17 @@ def run_chunk(
     gallery_dir: Path | None = None,
     gallery_idx: frozenset[int] = frozenset(),
     on_batch: Callable[[int], None] | None = None,
+    completions_dir: Path | None = None,
+    pooled: list[dict[str, Any]] | None = None,
 ) -> tuple[list[dict[str, Any]], Timings]:
-    """Complete and score the samples ``idx`` of ``split``; rows in ``idx`` order."""
+    """Complete and score the samples ``idx`` of ``split``; rows in ``idx`` order.
+    ``completions_dir``: also write each completion there (:func:`save_completion`);
+    ``pooled``: a list to which the chunk's pooled confidence counts and calibration bins
+    (the arrays ``scdata score`` pools per chunk) are appended."""
     t = Timings(n=len(idx))
     t_wall = time.perf_counter()
     sc = cfg.score
-    slots: list[dict[str, Any] | Future[tuple[dict[str, Any], float]]] = []
+    slots: list[dict[str, Any] | Future[tuple[Any, float]]] = []
     per_sample_model: list[float] = []
     for b in range(0, len(idx), cfg.batch_size):
         bidx = idx[b : b + cfg.batch_size]
@@ -350,21 +372,63 @@ def run_chunk(
                 continue
             if gallery_dir is not None and s.index in gallery_idx:
                 save_gallery_item(gallery_dir, s.index, comp, s)
+            if completions_dir is not None:
+                save_completion(completions_dir, comp)
             slots.append(pool.submit(_score_timed, s, comp, sc))
         t.convert_s += time.perf_counter() - t0
         if on_batch is not None:
             on_batch(len(bidx))
     rows: list[dict[str, Any]] = []
+    extras = []
     for slot, ms in zip(slots, per_sample_model):
         if isinstance(slot, Future):
-            row, st = slot.result()
+            (row, ex), st = slot.result()
+            extras.append(ex)
             t.score_s += st
         else:
             row = slot
         row = {"adapter": name, **row, "split": split.split_name, "model_s": ms}
         rows.append(row)
     t.wall_s = time.perf_counter() - t_wall
+    if pooled is not None:
+        pooled.append(_pool_extras(extras, sc))
     return rows, t
+
+
+def save_completion(folder: Path, comp: Completion) -> Path:
+    """Write one camera-frame completion where ``scdata score`` finds it:
+    ``<folder>/<object>/<view id>.npy`` holding points (M, 3), points + confidence (M, 4) or a
+    40^3 grid (bool or probability, in its convention), or ``.ply`` for a mesh. Atomic (a
+    temporary name, then rename). Read back with ``scdata score SPLIT <folder> --frame camera``
+    (grids: ``--grid-convention``)."""
+    obj, view = comp.sample_id.split("/", 1)
+    d = folder / obj
+    d.mkdir(parents=True, exist_ok=True)
+    if comp.kind == "mesh" and comp.mesh_vertices is not None:
+        import trimesh
+
+        p = d / f"{view}.ply"
+        tmp = d / f".{view}.ply.tmp-{os.getpid()}"
+        data = trimesh.Trimesh(comp.mesh_vertices, comp.mesh_faces, process=False).export(
+            file_type="ply"
+        )
+        tmp.write_bytes(data if isinstance(data, bytes) else str(data).encode())
+    else:
+        if comp.kind == "grid" and comp.grid is not None:
+            arr: np.ndarray[Any, Any] = np.asarray(comp.grid)
+        else:
+            pts = np.asarray(comp.points, np.float32)
+            arr = (
+                pts
+                if comp.confidence is None
+                else np.concatenate([pts, np.asarray(comp.confidence, np.float32)[:, None]], 1)
+            )
+        p = d / f"{view}.npy"
+        tmp = d / f".{view}.npy.tmp-{os.getpid()}"
+        with open(tmp, "wb") as f:
+            np.save(f, arr, allow_pickle=False)
+    os.replace(tmp, p)
+    return p
 
 
 def save_gallery_item(folder: Path, index: int, comp: Completion, sample: Sample) -> Path:
@@ -447,13 +511,8 @@ def _bench_locked(
                 if c not in sp.conventions:
                     raise ValueError(f"{p}: no grid convention {c!r} (has {sp.conventions})")
             sel[s] = select_indices(len(sp), cfg.limit, cfg.seed, s)
-    gal_split = cfg.splits[-1]
-    g_rng = np.random.default_rng(cfg.seed)
-    pool_idx = sel[gal_split]
-    k = min(cfg.gallery, len(pool_idx))
-    gallery = (
-        {gal_split: sorted(int(i) for i in g_rng.choice(pool_idx, k, replace=False))} if k else {}
-    )
+    gallery: dict[str, list[int]] = {}  # chosen after scoring: the second pass
+    picks: dict[str, list[tuple[Any, int]]] = {}
     total = sum(len(v) for v in sel.values()) * len(adapters)
     bar = tqdm(total=total, unit="sample", desc="bench", disable=not cfg.progress)
     runs: list[RunResult] = []
@@ -471,7 +530,9 @@ def _bench_locked(
         if remote:
             assert executor is not None
             refs = cast(list[AdapterRef], list(adapters))
-            names, runs = _bench_tasks(refs, paths, sel, cfg, out, gallery, executor, bar.update)
+            names, runs, picks = _bench_tasks(
+                refs, paths, sel, cfg, out, gallery, executor, bar.update
+            )
             for r in runs:
                 report(r)
         else:
@@ -487,8 +548,19 @@ def _bench_locked(
                             )
                         )
                         report(runs[-1])
+                picks = gallery_plan(runs, sel, cfg)
+                gs = cfg.splits[-1]
+                for adapter, name in zip(built, names):
+                    d = out / "runs" / name / gs
+                    todo = _gallery_todo(d, picks.get(name, []))
+                    if todo:
+                        with open_split(paths[gs]) as sp:
+                            run_chunk(adapter, name, sp, todo, cfg, pool, d / "gallery",
+                                      frozenset(todo))  # fmt: skip
     finally:
         bar.close()
+    if picks:
+        gallery = {cfg.splits[-1]: sorted({i for v in picks.values() for _, i in v})}
     meta = {
         "format": BENCH_FORMAT,
         "adapters": names,
@@ -497,9 +569,46 @@ def _bench_locked(
         "limit": cfg.limit,
         "seed": cfg.seed,
         "gallery": gallery,
+        "gallery_metric": gallery_metric(cfg),
+        "gallery_picks": {a: [[p.role, p.sample_id, i] for p, i in v] for a, v in picks.items()},
     }
     atomic_write_text(out / "runs" / "bench.json", json.dumps(meta, indent=2))
-    return BenchResult(out, cfg, names, list(cfg.splits), runs, paths, gallery)
+    return BenchResult(out, cfg, names, list(cfg.splits), runs, paths, gallery, picks,
+                       gallery_metric(cfg))  # fmt: skip
+
+
+def gallery_metric(cfg: BenchConfig) -> str:
+    """The metric that ranks the gallery's samples: surface Jaccard on the hyperpcr grid (the
+    seed's table) when scored, else on the first convention."""
+    c = "hyperpcr" if "hyperpcr" in cfg.score.conventions else cfg.score.conventions[0]
+    return f"jaccard_surface_{c}"
+
+
+def gallery_plan(
+    runs: Sequence[RunResult], sel: Mapping[str, Sequence[int]], cfg: BenchConfig
+) -> dict[str, list[tuple[Any, int]]]:
+    """Per adapter, its gallery picks on the last split (:func:`scdata.report.gallery.choose_gallery`)
+    with their sample indices."""
+    from scdata.report.gallery import choose_gallery
+
+    if cfg.gallery < 1:
+        return {}
+    gs = cfg.splits[-1]
+    index: dict[str, int] = {}
+    rows: list[dict[str, Any]] = []
+    for r in runs:
+        if r.split == gs:
+            rows.extend(r.rows)
+            for i, row in zip(sel[gs], r.rows):
+                index[str(row["sample_id"])] = int(i)
+    chosen = choose_gallery(rows, gallery_metric(cfg), cfg.gallery, split=gs)
+    return {a: [(p, index[p.sample_id]) for p in v] for a, v in chosen.items()}
+
+
+def _gallery_todo(d: Path, picks: Sequence[tuple[Any, int]]) -> list[int]:
+    """The picked indices whose display points are not in ``d/gallery`` yet (a rerun with the
+    same fingerprint keeps them; a changed run emptied ``d``)."""
+    return sorted({i for _, i in picks if not (d / "gallery" / f"{i}.npz").is_file()})
 
 
 def _run_dir(
@@ -530,23 +639,40 @@ def _remove_temporaries(*folders: Path) -> None:
                 tmp.unlink()
 
 
-def _chunk_files(d: Path, c0: int) -> tuple[Path, Path]:
-    return d / f"chunk_{c0:08d}.csv", d / f"chunk_{c0:08d}.json"
+def _chunk_files(d: Path, c0: int) -> tuple[Path, Path, Path]:
+    return d / f"chunk_{c0:08d}.csv", d / f"chunk_{c0:08d}.json", d / f"chunk_{c0:08d}.npz"
 
 
 def _chunk_done(d: Path, c0: int) -> bool:
     return all(p.is_file() for p in _chunk_files(d, c0))
 
 
-def _write_chunk(d: Path, c0: int, rows: list[dict[str, Any]], t: Timings, cols: list[str]) -> None:
-    csv_p, js_p = _chunk_files(d, c0)
+def _write_chunk(
+    d: Path,
+    c0: int,
+    rows: list[dict[str, Any]],
+    t: Timings,
+    cols: list[str],
+    pooled: dict[str, Any],
+) -> None:
+    csv_p, js_p, npz_p = _chunk_files(d, c0)
     atomic_write_text(js_p, json.dumps(asdict(t)))
+    tmp = d / f".{npz_p.name}.tmp-{os.getpid()}"
+    with open(tmp, "wb") as f:
+        np.savez(f, **pooled)
+    os.replace(tmp, npz_p)
     write_rows_csv(rows, csv_p, cols)  # written last: the chunk's "done" marker
 
 
-def _read_chunk(d: Path, c0: int) -> tuple[list[dict[str, Any]], Timings]:
-    csv_p, js_p = _chunk_files(d, c0)
-    return read_rows_csv(csv_p), Timings(**json.loads(js_p.read_text()))
+def _read_chunk(d: Path, c0: int) -> tuple[list[dict[str, Any]], Timings, dict[str, Any]]:
+    csv_p, js_p, npz_p = _chunk_files(d, c0)
+    with np.load(npz_p, allow_pickle=False) as z:
+        pooled = {k: z[k] for k in z.files}
+    return read_rows_csv(csv_p), Timings(**json.loads(js_p.read_text())), pooled
+
+
+def _completions_dir(cfg: BenchConfig, out: Path, name: str, split: str) -> Path | None:
+    return out / "completions" / name / split if cfg.save_completions else None
 
 
 def _run_one(
@@ -569,21 +695,28 @@ def _run_one(
     total = Timings()
     starts = list(range(0, len(idx), cfg.chunk_size))
     resumed = 0
+    pooled: list[dict[str, Any]] = []
+    cdir = _completions_dir(cfg, out, name, split)
     with open_split(path) as sp:
         for c0 in starts:
             part = idx[c0 : c0 + cfg.chunk_size]
             if _chunk_done(d, c0):
-                r, t = _read_chunk(d, c0)
+                r, t, x = _read_chunk(d, c0)
                 rows.extend(r)
                 total.add(t)
+                pooled.append(x)
                 resumed += 1
                 update(len(part))
                 continue
-            r, t = run_chunk(adapter, name, sp, part, cfg, pool, gdir, gidx, on_batch=update)
-            _write_chunk(d, c0, r, t, cols)
+            got: list[dict[str, Any]] = []
+            r, t = run_chunk(adapter, name, sp, part, cfg, pool, gdir, gidx, on_batch=update,
+                             completions_dir=cdir, pooled=got)  # fmt: skip
+            _write_chunk(d, c0, r, t, cols, got[0])
             rows.extend(r)
             total.add(t)
-    return RunResult(name, split, rows, total, len(starts), resumed)
+            pooled.extend(got)
+    curve, cals = _pooled_results(pooled, cfg.score)
+    return RunResult(name, split, rows, total, len(starts), resumed, curve, cals)
 
 
 # -- chunks as tasks on workers (Dask, or local processes) --------------------------------------
@@ -598,6 +731,7 @@ class _ChunkTask:
     cfg: BenchConfig
     run_dir: str  # absolute
     gallery_idx: frozenset[int]
+    completions_dir: str = ""  # absolute; empty: not saved
 
 
 def _adapter_name(item: tuple[int, AdapterRef]) -> tuple[int, str]:
@@ -612,15 +746,31 @@ def _run_chunk_task(task: _ChunkTask) -> tuple[str, str, int, int]:
     files atomically; returns (adapter, split, start, samples)."""
     adapter = worker_adapter(task.adapter)
     d = Path(task.run_dir)
+    got: list[dict[str, Any]] = []
     with (
         open_split(task.path) as sp,
         ThreadPoolExecutor(max_workers=task.cfg.score_workers) as pool,
     ):
         rows, t = run_chunk(
-            adapter, task.name, sp, list(task.idx), task.cfg, pool, d / "gallery", task.gallery_idx
-        )
-    _write_chunk(d, task.start, rows, t, bench_columns(task.cfg.score))
+            adapter, task.name, sp, list(task.idx), task.cfg, pool, d / "gallery",
+            task.gallery_idx, completions_dir=Path(task.completions_dir)
+            if task.completions_dir else None, pooled=got,
+        )  # fmt: skip
+    _write_chunk(d, task.start, rows, t, bench_columns(task.cfg.score), got[0])
     return task.name, task.split, task.start, len(rows)
+
+
+def _gallery_task(task: _ChunkTask) -> tuple[str, int]:
+    """Runs on a worker: make the completions of ``task.idx`` again and keep their display
+    points in ``<run dir>/gallery`` (the gallery's second pass; the scores are not kept)."""
+    adapter = worker_adapter(task.adapter)
+    with (
+        open_split(task.path) as sp,
+        ThreadPoolExecutor(max_workers=task.cfg.score_workers) as pool,
+    ):
+        run_chunk(adapter, task.name, sp, list(task.idx), task.cfg, pool,
+                  Path(task.run_dir) / "gallery", frozenset(task.idx))  # fmt: skip
+    return task.name, len(task.idx)
 
 
 @dataclass(frozen=True)
@@ -648,7 +798,7 @@ def _bench_tasks(
     gallery: dict[str, list[int]],
     executor: ExecutorSpec,
     update: Callable[[int], Any],
-) -> tuple[list[str], list[RunResult]]:
+) -> tuple[list[str], list[RunResult], dict[str, list[tuple[Any, int]]]]:
     with _shared_executor(executor) as spec:
         raw = dict(parallel_map(_adapter_name, list(enumerate(refs)), spec))
         names = unique_names(cast(list[Adapter], [_Named(raw[i]) for i in range(len(refs))]))
@@ -668,21 +818,39 @@ def _bench_tasks(
                         resumed[name, s] += 1
                         update(len(part))
                         continue
+                    cdir = _completions_dir(cfg, out, name, s)
                     tasks.append(
                         _ChunkTask(ref, name, s, str(path.resolve()), tuple(part), c0, cfg,
-                                   str(d.resolve()), frozenset(gallery.get(s, [])))
+                                   str(d.resolve()), frozenset(gallery.get(s, [])),
+                                   str(cdir.resolve()) if cdir is not None else "")
                     )  # fmt: skip
         for _, _, _, k in parallel_map(_run_chunk_task, tasks, spec):
             update(k)
-    runs: list[RunResult] = []
-    for name, s, d, starts in plan:
-        # every task has finished: temporaries left here are a killed worker's
-        _remove_temporaries(d, d / "gallery")
-        rows: list[dict[str, Any]] = []
-        total = Timings()
-        for c0 in starts:
-            r, t = _read_chunk(d, c0)
-            rows.extend(r)
-            total.add(t)
-        runs.append(RunResult(name, s, rows, total, len(starts), resumed[name, s]))
-    return names, runs
+        runs: list[RunResult] = []
+        for name, s, d, starts in plan:
+            # every task has finished: temporaries left here are a killed worker's
+            _remove_temporaries(d, d / "gallery")
+            rows: list[dict[str, Any]] = []
+            total = Timings()
+            pooled = []
+            for c0 in starts:
+                r, t, x = _read_chunk(d, c0)
+                rows.extend(r)
+                total.add(t)
+                pooled.append(x)
+            curve, cals = _pooled_results(pooled, cfg.score)
+            runs.append(RunResult(name, s, rows, total, len(starts), resumed[name, s], curve, cals))
+        picks = gallery_plan(runs, sel, cfg)
+        gs = cfg.splits[-1]
+        gtasks = []
+        for ref, name in zip(refs, names):
+            d = out / "runs" / name / gs
+            todo = _gallery_todo(d, picks.get(name, []))
+            if todo:
+                gtasks.append(
+                    _ChunkTask(ref, name, gs, str(paths[gs].resolve()), tuple(todo), -1, cfg,
+                               str(d.resolve()), frozenset(todo))
+                )  # fmt: skip
+        for _ in parallel_map(_gallery_task, gtasks, spec):
+            pass
+    return names, runs, picks

@@ -6,7 +6,8 @@
 #
 # Set-up: a virtual environment in .venv (override with SCDATA_VENV), scdata installed into it
 # (editable), and, when run as root on Debian/Ubuntu, the system libraries it can use:
-# libusb-1.0-0 (imported by Open3D's wheel) and libosmesa6 (the fastest CPU renderer). Without
+# libusb-1.0-0 (imported by Open3D's wheel) and libosmesa6 (the fastest CPU renderer), and for
+# `test` Debian's chromium (the report's browser test; it skips with a message without it). Without
 # root nothing system-wide is touched: `--renderer auto` then falls back to EGL or to Open3D's
 # ray caster, and says so.
 set -euo pipefail
@@ -20,10 +21,16 @@ install_system_packages() {
   local missing=()
   ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0' || missing+=(libusb-1.0-0)
   ldconfig -p 2>/dev/null | grep -q 'libOSMesa.so' || missing+=(libosmesa6)
+  # test set-up only: a headless browser for the report's browser test (it skips without one)
+  if [ "${1:-}" = "test" ] && ! command -v chromium >/dev/null 2>&1 \
+      && ! command -v chromium-browser >/dev/null 2>&1; then
+    missing+=(chromium fonts-dejavu-core)
+  fi
   [ ${#missing[@]} -eq 0 ] && return 0
   if [ "$(id -u)" = "0" ] && command -v apt-get >/dev/null 2>&1; then
     echo "bootstrap: installing system packages: ${missing[*]}"
-    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}") >/dev/null \
+    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+      --no-install-recommends "${missing[@]}") >/dev/null \
       || echo "bootstrap: could not install ${missing[*]}; continuing (renderers fall back)"
   else
     echo "bootstrap: not root or no apt-get; missing optional system libraries: ${missing[*]}"
@@ -32,7 +39,7 @@ install_system_packages() {
 
 setup() {
   local extras="$1"
-  install_system_packages
+  install_system_packages "${2:-}"
   if [ ! -x "$VENV/bin/python" ]; then
     "$PY" -m venv "$VENV"
   fi
@@ -47,7 +54,7 @@ case "$mode" in
     ;;
   test)
     # grasp: MuJoCo + CoACD (binary wheels from PyPI), so the grasp tests run here too
-    setup "[test,distributed,grasp]"
+    setup "[test,distributed,grasp]" test
     # The reference model's tests need torch (the optional extra scdata[model]). torch 2.13.0 is
     # the CPU build on this project's machines; SCDATA_NO_TORCH=1 skips it (those tests skip).
     if [ -z "${SCDATA_NO_TORCH:-}" ] && ! "$VENV/bin/python" -c "import torch" 2>/dev/null; then

@@ -8,8 +8,9 @@
 ``failures.csv``        adapter, split, sample, status, reason of every sample not scored ``ok``
 ``figures/``            gallery.png, per-object bars and distributions (PNG)
 ``report.md``           the tables and links to the figures (relative paths)
-``report.html``         the same, one self-contained file (figures embedded as base64 PNG),
-                        no scripts, no network: opens offline
+``report.html``         the same, one self-contained responsive file (figures embedded as
+                        base64 PNG) with an interactive 3-D viewer of the gallery samples
+                        (:mod:`scdata.report.viewer`, plotly.js inlined): opens offline
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from __future__ import annotations
 import base64
 import html
 import json
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -52,58 +53,129 @@ def _timings(result: Any) -> tuple[dict[str, dict[str, Any]], dict[str, dict[str
     return per, {a: asdict(t) for a, t in tot.items()}
 
 
-def _figures(
-    result: Any, summaries: dict[str, Any], fig_dir: Path, log: Any
-) -> list[tuple[str, Path]]:
+def _gallery_items(result: Any, split: str) -> dict[str, list[Any]]:
+    """Per adapter, its gallery rows (:class:`~scdata.report.gallery.GalleryItem`) from the
+    display points the bench kept (``runs/<adapter>/<split>/gallery/<index>.npz``)."""
     import numpy as np
 
-    from scdata.report.gallery import plot_gallery, plot_models_per_object
-    from scdata.report.plots import plot_distributions, safe_name
+    from scdata.report.gallery import GalleryItem
     from scdata.splits.reader import open_split
 
+    picks = getattr(result, "gallery_picks", {}) or {}
+    if not picks:
+        return {}
+    scores = {
+        (str(r.get("adapter")), str(r.get("sample_id"))): r
+        for r in result.rows
+        if r.get("split") == split
+    }
+    idx = sorted({i for v in picks.values() for _, i in v})
+    with open_split(result.split_paths[split], grids=None) as sp:
+        samples = {i: sp[i] for i in idx}
+    out: dict[str, list[Any]] = {}
+    for a in result.adapters:
+        items = []
+        for pick, i in picks.get(a, []):
+            f = result.out_dir / "runs" / a / split / "gallery" / f"{i}.npz"
+            pts = conf = None
+            if f.is_file():
+                with np.load(f, allow_pickle=False) as z:
+                    pts = z["points"]
+                    conf = z["confidence"] if bool(z["has_confidence"]) else None
+            row = scores.get((a, pick.sample_id), {})
+            s = samples[i]
+            items.append(
+                GalleryItem(pick, np.asarray(s.partial_points), np.asarray(s.gt_points_camera),
+                            pts, conf,
+                            {k: float(v) for k, v in row.items() if isinstance(v, int | float)})
+            )  # fmt: skip
+        if items:
+            out[a] = items
+    return out
+
+
+def _figures(
+    result: Any, summaries: dict[str, Any], fig_dir: Path, log: Any
+) -> tuple[list[tuple[str, Path]], str]:
+    """The report's figures (caption, PNG) and the viewer's HTML ("" without gallery)."""
+    from scdata.report.gallery import plot_gallery, plot_models_per_object
+    from scdata.report.plots import plot_confidence_by_model, plot_distributions, safe_name
+    from scdata.report.style import format_value, model_colours, short_metric
+
     figs: list[tuple[str, Path]] = []
+    order = list(result.adapters)
+    colours = model_colours(order)
     rows = result.rows
-    # gallery
-    for split, idx in result.gallery.items():
-        if not idx:
-            continue
-        with open_split(result.split_paths[split], grids=None) as sp:
-            samples = [sp[i] for i in idx]
-        comps: dict[str, dict[int, Any]] = {}
-        for a in result.adapters:
-            comps[a] = {}
-            gdir = result.out_dir / "runs" / a / split / "gallery"
-            for i in idx:
-                f = gdir / f"{i}.npz"
-                if f.is_file():
-                    with np.load(f, allow_pickle=False) as z:
-                        conf = z["confidence"] if bool(z["has_confidence"]) else None
-                        comps[a][i] = (z["points"], conf)
-        p = plot_gallery(samples, comps, fig_dir / "gallery.png")
-        figs.append(
-            (f"Gallery ({split}): partial, completions coloured by confidence, ground truth", p)
-        )
     j = primary_jaccard(summaries)
-    headline = [m for m in (j, "chamfer_l1", "fscore@0.01") if any(m in r for r in rows[:1])]
+    head = [m for m in (j, "chamfer_l1", "fscore@0.01") if any(m in r for r in rows[:1])]
+    viewer = ""
+    gsplit = result.splits[-1] if result.splits else ""
+    try:
+        galleries = _gallery_items(result, gsplit) if gsplit else {}
+    except Exception as e:  # a figure must never sink the report
+        log(f"gallery {gsplit}: {type(e).__name__}: {e}")
+        galleries = {}
+    for a, items in galleries.items():
+        for by, what in (
+            ("confidence", "confidence"),
+            ("distance", "distance to the ground truth"),
+        ):
+            try:
+                p = plot_gallery(items, a, fig_dir / f"gallery_{by}_{safe_name(a)}.png",
+                                 colour_by=by, title_metrics=head, split=gsplit)  # fmt: skip
+                figs.append((f"Gallery, {a} on {gsplit}: best / median / worst samples by {j}, "
+                             f"coloured by {what}", p))  # fmt: skip
+            except Exception as e:
+                log(f"figure gallery {a}: {type(e).__name__}: {e}")
+    if galleries:
+        try:
+            from scdata.report.viewer import viewer_data, viewer_html
+
+            text = {
+                a: {
+                    it.pick.sample_id: " · ".join(
+                        f"{short_metric(m)} {format_value(m, it.scores[m])}"
+                        for m in head
+                        if m in it.scores and it.scores[m] == it.scores[m]
+                    )
+                    for it in items
+                }
+                for a, items in galleries.items()
+            }
+            viewer = viewer_html(viewer_data(galleries, colours, text))
+        except Exception as e:
+            log(f"3-D viewer: {type(e).__name__}: {e}")
     for split in result.splits:
         for m in (j, "fscore@0.01"):
             try:
                 p = plot_models_per_object(
-                    summaries, split, m, fig_dir / f"per_object_{split}_{safe_name(m)}.png"
-                )
+                    summaries, split, m, fig_dir / f"per_object_{split}_{safe_name(m)}.png",
+                    order=order,
+                )  # fmt: skip
                 figs.append((f"{split}: {m} per object, by model", p))
-            except Exception as e:  # a figure must never sink the report
+            except Exception as e:
                 log(f"figure per_object {split} {m}: {type(e).__name__}: {e}")
         srows = [r for r in rows if r.get("split") == split]
-        if srows and headline:
+        if srows and head:
             try:
-                p = plot_distributions(
-                    srows, headline, fig_dir / f"distributions_{split}.png", group="adapter"
-                )
-                figs.append((f"{split}: distributions by model", p))
+                p = plot_distributions(srows, head, fig_dir / f"distributions_{split}.png",
+                                       group="adapter", order=order, colours=colours)  # fmt: skip
+                figs.append((f"{split}: distributions by model (shared bins)", p))
             except Exception as e:
                 log(f"figure distributions {split}: {type(e).__name__}: {e}")
-    return figs
+        curves = {r.adapter: r.confidence_curve for r in result.runs
+                  if r.split == split and getattr(r, "confidence_curve", None) is not None}  # fmt: skip
+        cals = {r.adapter: r.calibrations for r in result.runs
+                if r.split == split and getattr(r, "calibrations", None)}  # fmt: skip
+        if curves or cals:
+            try:
+                p = plot_confidence_by_model(curves, cals, fig_dir / f"confidence_{split}.png",
+                                             title=f"{split}: confidence, pooled over samples",
+                                             order=order, colours=colours)  # fmt: skip
+                figs.append((f"{split}: precision vs confidence and calibration", p))
+            except Exception as e:
+                log(f"figure confidence {split}: {type(e).__name__}: {e}")
+    return figs, viewer
 
 
 def write_report(result: Any, log: Any = None, figures: bool = True) -> dict[str, Path]:
@@ -148,16 +220,91 @@ def write_report(result: Any, log: Any = None, figures: bool = True) -> dict[str
         tables.append(metric_table(summaries, splits, f"fscore@{t:g}"))
     tables.append(failures_table(summaries, splits))
     tables.append(timings_table(tot))
+    data = data_tables(result)
     figs: list[tuple[str, Path]] = []
+    viewer = ""
     if figures:
-        figs = _figures(result, summaries, out / "figures", say)
+        figs, viewer = _figures(result, summaries, out / "figures", say)
     n_fail = len(fails)
     intro = _intro(result, n_fail)
-    files["report_md"] = atomic_write_text(out / "report.md", _markdown(intro, tables, figs, out))
-    files["report_html"] = atomic_write_text(out / "report.html", _html(intro, tables, figs))
+    files["report_md"] = atomic_write_text(
+        out / "report.md", _markdown(intro, tables, data, figs, out)
+    )
+    files["report_html"] = atomic_write_text(
+        out / "report.html", _html(intro, tables, data, figs, viewer)
+    )
     for _, p in figs:
         files[p.stem] = p
     return files
+
+
+def split_defects(manifest: Mapping[str, Any] | None) -> list[str]:
+    """The split's known defects, one line each, as its manifest records them (``defects``:
+    a list of strings or of ``{"sample"|"object": ..., "defect"|"reason": ...}``)."""
+    if not manifest:
+        return []
+    out: list[str] = []
+    for d in manifest.get("defects") or []:
+        if isinstance(d, Mapping):
+            who = d.get("sample") or d.get("sample_id") or d.get("object") or ""
+            why = d.get("defect") or d.get("reason") or d.get("kind") or json.dumps(dict(d))
+            out.append(f"{who}: {why}" if who else str(why))
+        else:
+            out.append(str(d))
+    return out
+
+
+def data_tables(result: Any) -> list[Table]:
+    """The report's record of what was measured: the split (manifest: files, hashes, seed,
+    list file, exclusions, defects) and the run's provenance (versions, configuration)."""
+    from scdata import __version__
+    from scdata.shard import package_versions
+
+    man = None
+    for p in result.split_paths.values():
+        try:
+            mp = Path(p).parent / "manifest.json"
+            man = json.loads(mp.read_text()) if mp.is_file() else None
+        except (OSError, ValueError):
+            man = None
+        break
+    rows: list[list[str]] = []
+    for s, p in result.split_paths.items():
+        meta = ((man or {}).get("splits") or {}).get(s, {})
+        sha = str(meta.get("sha256", ""))
+        rows.append(
+            [s, str(p), str(meta.get("n_samples", "n/a")), str(meta.get("n_objects", "n/a")),
+             sha[:16] + ("…" if sha else "n/a")]
+        )  # fmt: skip
+    note = "No manifest.json next to the split files." if man is None else (
+        f"Split created {man.get('created_utc', 'n/a')}, seed "
+        f"{(man.get('seeds') or {}).get('seed', 'n/a')}"
+        + (f", list file {man.get('list_file')}" if man.get("list_file") else ", seeded random split")
+        + (f"; {len(man.get('excluded') or {})} objects excluded" if man.get("excluded") else "")
+        + (f"; {len(man.get('duplicates') or [])} duplicate meshes" if man.get("duplicates") else "")
+        + "."
+    )  # fmt: skip
+    split_t = Table("Data: split files", ["split", "file", "samples", "objects", "sha256"],
+                    rows, note)  # fmt: skip
+    defects = split_defects(man)
+    d_rows = [[str(i + 1), d] for i, d in enumerate(defects[:200])]
+    d_note = (
+        "None recorded in the split's manifest." if not defects
+        else f"{len(defects)} defects" + (" (first 200 shown)" if len(defects) > 200 else "")
+    )  # fmt: skip
+    defect_t = Table("Data: known defects of the split", ["#", "defect"], d_rows, d_note)
+    cfg = result.config
+    vers = package_versions()
+    prov = [
+        ["scdata", str(__version__)],
+        *([k, str(v)] for k, v in sorted(vers.items()) if k != "scdata"),
+        ["models", ", ".join(result.adapters)],
+        ["splits", ", ".join(result.splits)],
+        ["limit / seed", f"{cfg.limit or 'whole splits'} / {cfg.seed}"],
+        ["score config", json.dumps(_jsonable(cfg.score.to_dict()), sort_keys=True)],
+    ]
+    prov_t = Table("Provenance", ["what", "value"], prov)
+    return [split_t, defect_t, prov_t]
 
 
 def _intro(result: Any, n_fail: int) -> list[str]:
@@ -177,7 +324,11 @@ def _intro(result: Any, n_fail: int) -> list[str]:
 
 
 def _markdown(
-    intro: Sequence[str], tables: Sequence[Table], figs: Sequence[tuple[str, Path]], out: Path
+    intro: Sequence[str],
+    tables: Sequence[Table],
+    data: Sequence[Table],
+    figs: Sequence[tuple[str, Path]],
+    out: Path,
 ) -> str:
     lines = ["# scdata bench report", ""]
     lines += [*intro, ""]
@@ -188,15 +339,41 @@ def _markdown(
         for cap, p in figs:
             rel = p.relative_to(out).as_posix()
             lines += [f"### {cap}", "", f"![{cap}]({rel})", ""]
-    lines += ["Files: scores.csv (every sample), summary.json, timings.json, failures.csv.", ""]
+    lines += ["## Data and provenance", ""]
+    for t in data:
+        lines += [t.markdown(), ""]
+    lines += [
+        "Files: scores.csv (every sample), summary.json, timings.json, failures.csv; "
+        "report.html adds an interactive 3-D viewer of the gallery samples.",
+        "",
+    ]
     return "\n".join(lines)
 
 
-_CSS = """body{font-family:sans-serif;max-width:1400px;margin:2em auto;padding:0 1em;color:#222}
-table{border-collapse:collapse;margin:0.5em 0 1.5em;font-size:0.85em}
-th,td{border:1px solid #bbb;padding:3px 7px;text-align:right}th{background:#eee}
-td:first-child,th:first-child{text-align:left}img{max-width:100%;border:1px solid #ddd}
-p.note{font-size:0.85em;color:#555;max-width:1000px}"""
+# Responsive: the viewport meta tag, fluid type, tables scroll inside their own box (never the
+# page), cells never break inside a number or an interval, images and the viewer fit the width.
+_CSS = """*{box-sizing:border-box}
+html{-webkit-text-size-adjust:100%;text-size-adjust:100%}
+body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;line-height:1.45;
+color:#222;max-width:1500px;margin:0 auto;padding:0.8em clamp(0.6em,2.5vw,2em)}
+h1{font-size:clamp(1.35em,4.5vw,2em)}h2{font-size:clamp(1.15em,3.5vw,1.5em)}
+h3{font-size:1.02em;margin:1.4em 0 0.4em}
+p{overflow-wrap:anywhere;max-width:75em}
+.tbl{overflow-x:auto;max-width:100%;margin:0.4em 0 0.3em;border:1px solid #ddd;
+-webkit-overflow-scrolling:touch}
+table{border-collapse:collapse;font-size:0.85em;font-variant-numeric:tabular-nums}
+th,td{border:1px solid #ccc;padding:3px 8px;text-align:right;white-space:nowrap}
+th{background:#f0f0f0;position:sticky;top:0}
+td:first-child,th:first-child{text-align:left;position:sticky;left:0;background:#fafafa}
+th:first-child{background:#f0f0f0}
+img{max-width:100%;height:auto;border:1px solid #ddd;display:block}
+figure{margin:0.6em 0 1.6em}figcaption{font-size:0.9em;color:#444;margin:0.3em 0}
+p.note,.note{font-size:0.85em;color:#555}
+.viewer .controls{display:flex;flex-wrap:wrap;gap:0.4em 1em;align-items:center;
+font-size:0.9em;margin:0.4em 0}
+.viewer select{max-width:100%}
+.viewer .plot{width:100%;height:min(75vh,640px);min-height:320px;border:1px solid #ddd}
+nav{font-size:0.9em}nav a{margin-right:1em;white-space:nowrap}"""
 
 
 def _table_html(t: Table) -> str:
@@ -204,23 +381,48 @@ def _table_html(t: Table) -> str:
     head = "".join(f"<th>{e(h)}</th>" for h in t.header)
     body = "".join("<tr>" + "".join(f"<td>{e(c)}</td>" for c in r) + "</tr>" for r in t.rows)
     note = f'<p class="note">{e(t.note)}</p>' if t.note else ""
-    return f"<h3>{e(t.title)}</h3><table><tr>{head}</tr>{body}</table>{note}"
+    return (
+        f"<h3>{e(t.title)}</h3><div class='tbl'><table><thead><tr>{head}</tr></thead>"
+        f"<tbody>{body}</tbody></table></div>{note}"
+    )
 
 
-def _html(intro: Sequence[str], tables: Sequence[Table], figs: Sequence[tuple[str, Path]]) -> str:
+def _html(
+    intro: Sequence[str],
+    tables: Sequence[Table],
+    data: Sequence[Table],
+    figs: Sequence[tuple[str, Path]],
+    viewer: str = "",
+) -> str:
     e = html.escape
     parts = [
-        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>scdata bench report</title>",
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
+        "<meta name='viewport' content='width=device-width, initial-scale=1'>",
+        "<title>scdata bench report</title>",
         f"<style>{_CSS}</style></head><body><h1>scdata bench report</h1>",
+        "<nav><a href='#tables'>tables</a>"
+        + ("<a href='#viewer'>3-D viewer</a>" if viewer else "")
+        + ("<a href='#figures'>figures</a>" if figs else "")
+        + "<a href='#data'>data and provenance</a></nav>",
     ]
     parts += [f"<p>{e(s)}</p>" for s in intro]
+    parts.append("<h2 id='tables'>Tables</h2>")
     parts += [_table_html(t) for t in tables]
+    if viewer:
+        parts.append(
+            "<h2 id='viewer'>3-D viewer of the gallery samples</h2><p class='note'>Drag to "
+            "rotate, scroll or pinch to zoom. Drawn with plotly.js, embedded in this file: it "
+            "works offline.</p>" + viewer
+        )
     if figs:
-        parts.append("<h2>Figures</h2>")
+        parts.append("<h2 id='figures'>Figures</h2>")
         for cap, p in figs:
-            data = base64.b64encode(p.read_bytes()).decode("ascii")
+            b64 = base64.b64encode(p.read_bytes()).decode("ascii")
             parts.append(
-                f"<h3>{e(cap)}</h3><img alt='{e(cap)}' src='data:image/png;base64,{data}'>"
+                f"<figure><figcaption>{e(cap)}</figcaption><img alt='{e(cap)}' "
+                f"src='data:image/png;base64,{b64}'></figure>"
             )
+    parts.append("<h2 id='data'>Data and provenance</h2>")
+    parts += [_table_html(t) for t in data]
     parts.append("</body></html>\n")
     return "\n".join(parts)

@@ -28,7 +28,7 @@ from scdata.splits.reader import (
     fixed_size,
     open_split,
 )
-from scdata.splits.torch_dataset import SplitDataset
+from scdata.splits.torch_dataset import SplitDataset, collate
 from scdata.splits.writer import make_splits, scan_shards, write_splits
 
 __all__ = [
@@ -48,6 +48,7 @@ __all__ = [
     "assignment_to_json",
     "assignment_to_yaml_dict",
     "check_assignment",
+    "collate",
     "fixed_size",
     "format_info",
     "info",

@@ -23,7 +23,7 @@ def test_demo_small(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     for name in DEMO_ADAPTERS:
         assert f"| {name} |" in md
     assert "| oracle | 1.000 [1.000, 1.000] |" in md
-    assert (out / "report" / "figures" / "gallery.png").is_file()
+    assert (out / "report" / "figures" / "gallery_confidence_mirror.png").is_file()
     assert (out / "splits" / "manifest.json").is_file()
 
 

@@ -86,8 +86,18 @@ def test_oracle_partial_and_failures(split_dir: Path, tmp_path: Path) -> None:
     n_all = sum(len(run.rows) for run in res.runs if run.adapter == "flaky")
     assert 0 < n_bad < n_all
     files = write_report(res)
-    for k in ("report_md", "report_html", "scores", "summary", "timings", "failures", "gallery"):
+    for k in ("report_md", "report_html", "scores", "summary", "timings", "failures",
+              "gallery_confidence_partial", "gallery_distance_flaky"):  # fmt: skip
         assert files[k].is_file(), k
+    assert "gallery_confidence_oracle" not in files  # a reference: no gallery
+    assert set(res.gallery_picks) == {"partial", "flaky"}
+    assert [p.role for p, _ in res.gallery_picks["partial"]] == [
+        "best 1",
+        "best 2",
+        "median",
+        "worst 2",
+        "worst 1",
+    ]
     md = files["report_md"].read_text()
     table = md[md.index("**Completion quality") :].split("\n\n")[1].splitlines()
     assert table[0].startswith("| model | train_views: jaccard_surface_hyperpcr [95% CI]")
@@ -96,7 +106,11 @@ def test_oracle_partial_and_failures(split_dir: Path, tmp_path: Path) -> None:
     assert "| oracle | 1.000 [1.000, 1.000] |" in md
     assert "failed" in md
     html = files["report_html"].read_text()
-    assert "data:image/png;base64," in html and "<script" not in html and "http" not in html
+    assert "data:image/png;base64," in html and "name='viewport'" in html
+    assert "id='scv-data'" in html or 'id="scv-data"' in html  # the 3-D viewer's samples
+    # offline: nothing is loaded from elsewhere
+    for ref in ("src='http", 'src="http', "<link", "@import", "<iframe"):
+        assert ref not in html, ref
 
 
 def test_resume_and_limit(split_dir: Path, tmp_path: Path) -> None:
