@@ -18,7 +18,7 @@ from __future__ import annotations
 import base64
 import html
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -238,20 +238,12 @@ def write_report(result: Any, log: Any = None, figures: bool = True) -> dict[str
     return files
 
 
-def split_defects(manifest: Mapping[str, Any] | None) -> list[str]:
-    """The split's known defects, one line each, as its manifest records them (``defects``:
-    a list of strings or of ``{"sample"|"object": ..., "defect"|"reason": ...}``)."""
-    if not manifest:
-        return []
-    out: list[str] = []
-    for d in manifest.get("defects") or []:
-        if isinstance(d, Mapping):
-            who = d.get("sample") or d.get("sample_id") or d.get("object") or ""
-            why = d.get("defect") or d.get("reason") or d.get("kind") or json.dumps(dict(d))
-            out.append(f"{who}: {why}" if who else str(why))
-        else:
-            out.append(str(d))
-    return out
+def split_defects(result: Any) -> list[Any]:
+    """The distinct defects recorded in the bench's split files
+    (:func:`scdata.splits.defects.defects_of`: a list kept ``--as-published``)."""
+    from scdata.splits.defects import defects_of, merge
+
+    return merge(*(defects_of(p) for p in result.split_paths.values()))
 
 
 def data_tables(result: Any) -> list[Table]:
@@ -286,13 +278,15 @@ def data_tables(result: Any) -> list[Table]:
     )  # fmt: skip
     split_t = Table("Data: split files", ["split", "file", "samples", "objects", "sha256"],
                     rows, note)  # fmt: skip
-    defects = split_defects(man)
-    d_rows = [[str(i + 1), d] for i, d in enumerate(defects[:200])]
+    defects = split_defects(result)
+    d_rows = [[d.kind, d.message, ", ".join(d.names[:20]) + (" …" if len(d.names) > 20 else "")]
+              for d in defects]  # fmt: skip
     d_note = (
-        "None recorded in the split's manifest." if not defects
-        else f"{len(defects)} defects" + (" (first 200 shown)" if len(defects) > 200 else "")
+        "None: the split files record no defect (a clean split)." if not defects
+        else f"{len(defects)} defects recorded: the list was kept as published (--as-published)."
     )  # fmt: skip
-    defect_t = Table("Data: known defects of the split", ["#", "defect"], d_rows, d_note)
+    defect_t = Table("Data: known defects of the split", ["kind", "defect", "names"], d_rows,
+                     d_note)  # fmt: skip
     cfg = result.config
     vers = package_versions()
     prov = [
@@ -308,10 +302,14 @@ def data_tables(result: Any) -> list[Table]:
 
 
 def _intro(result: Any, n_fail: int) -> list[str]:
+    from scdata.splits.defects import header_lines
+
     cfg = result.config
     n = {run.split: len(run.rows) for run in result.runs}
     lim = f"a seeded random subset of at most {cfg.limit} samples per split (seed {cfg.seed})"
+    warn = header_lines(split_defects(result))
     return [
+        *([" ".join(w.strip() for w in warn)] if warn else []),
         f"Models: {', '.join(result.adapters)}. Splits: "
         + ", ".join(f"{s} ({n.get(s, 0)} samples)" for s in result.splits)
         + ("; " + lim if cfg.limit else "; whole splits")

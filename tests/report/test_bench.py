@@ -150,3 +150,21 @@ def test_cli_bad_adapter_path(tmp_path: Path) -> None:
     assert r.returncode == 2
     assert "cannot import module 'nopkg.nomod'" in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_report_states_defects_and_provenance(
+    split_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import scdata.splits.defects as D
+
+    res = run_bench([load_adapter("partial")], split_dir, tmp_path / "r",
+                    _cfg(limit=3, gallery=0, splits=("holdout_models",)))  # fmt: skip
+    files = write_report(res, figures=False)
+    md = files["report_md"].read_text()
+    assert "None: the split files record no defect" in md and "| scdata | 0.1.0 |" in md
+    assert "holdout_models.h5" in md and "WARNING" not in md
+    leak = D.Defect("leak", "2 objects are in training and in holdout_models: a, b", ("a", "b"))
+    monkeypatch.setattr(D, "defects_of", lambda p: [leak])
+    md = write_report(res, figures=False)["report_md"].read_text()
+    assert md.index("WARNING: published split kept as published") < md.index("**Completion")
+    assert "| leak | 2 objects are in training and in holdout_models: a, b | a, b |" in md
