@@ -40,7 +40,8 @@ import contextlib
 import hashlib
 import json
 import os
-from collections.abc import Iterator
+import zlib
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -57,6 +58,12 @@ SHARD_FORMAT = "scdata-shard"
 SCHEMA_VERSION = 1
 GRID_KINDS = ("partial_surface", "gt_surface", "gt_filled")
 _COMPRESSION: dict[str, Any] = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
+#: Rows per chunk of /partial/points and of the per-view grid datasets (the last chunk of a
+#: shard with fewer rows is the whole dataset). Measured (benchmarks/bench_render.py): gzip 4 +
+#: shuffle keeps a 726-view shard at 28 MB of points where lzf gives 32 MB and no filter 42 MB;
+#: its cost is hidden behind the renderer by :class:`ChunkCompressor`.
+POINT_CHUNK_ROWS = 32768
+GRID_CHUNK_ROWS = 64
 
 
 class ShardError(ValueError):
@@ -121,6 +128,73 @@ class ViewGrids:
         self.gt_filled[v] = pack_grid(gt_filled)
 
 
+def _deflate_chunk(block: NDArray[Any], level: int, shuffle: bool) -> bytes:
+    """One chunk through HDF5's ``shuffle`` then ``deflate`` filters, as the library applies
+    them (H5Z_filter_shuffle: byte k of every element together; H5Z_filter_deflate: zlib's
+    ``compress2`` stream), so it can be stored with ``write_direct_chunk`` and read by any
+    HDF5 reader. Hand-written because h5py compresses inside ``Dataset.__setitem__`` holding
+    the GIL, which would stall the render thread; ``zlib.compress`` releases it."""
+    b = np.ascontiguousarray(block)
+    raw = b.view(np.uint8).reshape(-1, b.itemsize).T.tobytes() if shuffle else b.tobytes()
+    return zlib.compress(raw, level)
+
+
+class ChunkCompressor:
+    """Rows of one shard dataset, compressed chunk by chunk as they arrive.
+
+    The render pipeline feeds each view's rows (partial points, packed grids) from its helper
+    thread, so the shard's compression runs while the renderer works instead of after it;
+    :func:`write_shard` then stores the chunks as they are. The stored data is the same as
+    ``create_dataset(data=..., chunks=(chunk_rows, ...), **_COMPRESSION)`` gives.
+    """
+
+    def __init__(self, chunk_rows: int, row_shape: tuple[int, ...], dtype: Any) -> None:
+        if chunk_rows <= 0:
+            raise ValueError(f"ChunkCompressor: chunk_rows must be positive, got {chunk_rows}")
+        self.chunk_rows = chunk_rows
+        self.row_shape = tuple(row_shape)
+        self.dtype = np.dtype(dtype)
+        self.chunks: list[bytes] = []
+        self.n_rows = 0
+        self._pending: list[NDArray[Any]] = []
+        self._n_pending = 0
+        self._finished = False
+
+    def append(self, rows: NDArray[Any]) -> None:
+        """Add rows (k, *row_shape) at the end; full chunks are compressed now."""
+        if self._finished:
+            raise RuntimeError("ChunkCompressor: append after finish")
+        r = np.asarray(rows, dtype=self.dtype).reshape((-1, *self.row_shape))
+        if len(r) == 0:
+            return
+        self._pending.append(r)
+        self._n_pending += len(r)
+        self.n_rows += len(r)
+        if self._n_pending >= self.chunk_rows:
+            buf = np.concatenate(self._pending) if len(self._pending) > 1 else self._pending[0]
+            n_full = len(buf) // self.chunk_rows * self.chunk_rows
+            for a in range(0, n_full, self.chunk_rows):
+                self.chunks.append(self._compress(buf[a : a + self.chunk_rows]))
+            rest = buf[n_full:]
+            self._pending = [rest] if len(rest) else []
+            self._n_pending = len(rest)
+
+    def finish(self) -> None:
+        """Compress the last, partly filled chunk (zero-padded to the chunk shape, as HDF5
+        stores edge chunks)."""
+        if self._finished:
+            return
+        self._finished = True
+        if self._n_pending:
+            last = np.zeros((self.chunk_rows, *self.row_shape), self.dtype)
+            last[: self._n_pending] = np.concatenate(self._pending)
+            self.chunks.append(self._compress(last))
+        self._pending, self._n_pending = [], 0
+
+    def _compress(self, block: NDArray[Any]) -> bytes:
+        return _deflate_chunk(block, int(_COMPRESSION["compression_opts"]), _COMPRESSION["shuffle"])
+
+
 @dataclass
 class ShardContent:
     """Everything written into one shard (see the module docstring for frames and units)."""
@@ -148,6 +222,10 @@ class ShardContent:
     object_attrs: dict[str, Any] = field(default_factory=dict)
     config: dict[str, Any] = field(default_factory=dict)
     versions: dict[str, str] = field(default_factory=dict)
+    #: Optional: datasets already compressed while rendering ("partial/points",
+    #: "grids/<convention>/<kind>"); :func:`write_shard` stores them as they are when they
+    #: hold exactly the dataset's rows in its chunking, and compresses the data itself otherwise.
+    compressed: Mapping[str, ChunkCompressor] = field(default_factory=dict)
 
 
 def package_versions() -> dict[str, str]:
@@ -169,6 +247,34 @@ def package_versions() -> dict[str, str]:
         with contextlib.suppress(metadata.PackageNotFoundError):
             out[name] = metadata.version(name)
     return out
+
+
+def _create_rows_dataset(
+    group: h5py.Group,
+    name: str,
+    data: NDArray[Any],
+    chunk_rows: int,
+    compressed: ChunkCompressor | None,
+) -> None:
+    """``group[name] = data`` chunked by ``chunk_rows`` rows with the shard's filters, from the
+    chunks of ``compressed`` when they are exactly that dataset (same rows, dtype, chunking)."""
+    chunks = (chunk_rows, *data.shape[1:])
+    if (
+        compressed is not None
+        and compressed.chunk_rows == chunk_rows
+        and compressed.n_rows == len(data)
+        and compressed.row_shape == tuple(data.shape[1:])
+        and compressed.dtype == data.dtype
+    ):
+        compressed.finish()
+        ds = group.create_dataset(
+            name, shape=data.shape, dtype=data.dtype, chunks=chunks, **_COMPRESSION
+        )
+        zeros = (0,) * (data.ndim - 1)
+        for k, blob in enumerate(compressed.chunks):
+            ds.id.write_direct_chunk((k * chunk_rows, *zeros), blob)
+        return
+    group.create_dataset(name, data=data, chunks=chunks, **_COMPRESSION)
 
 
 def write_shard(path: str | os.PathLike[str], c: ShardContent) -> Path:
@@ -244,8 +350,12 @@ def write_shard(path: str | os.PathLike[str], c: ShardContent) -> Path:
                 else np.zeros((0, 3), np.float32)
             )
             if len(allp):
-                part.create_dataset(
-                    "points", data=allp, chunks=(int(min(len(allp), 32768)), 3), **_COMPRESSION
+                _create_rows_dataset(
+                    part,
+                    "points",
+                    allp,
+                    int(min(len(allp), POINT_CHUNK_ROWS)),
+                    c.compressed.get("partial/points"),
                 )
             else:  # every view empty: a chunk may not exceed the data's shape
                 part.create_dataset("points", data=allp)
@@ -266,8 +376,12 @@ def write_shard(path: str | os.PathLike[str], c: ShardContent) -> Path:
                         raise ValueError(
                             f"{final}: grids/{conv}/{kind} has shape {packed.shape}, expected {(V, nbytes)}"
                         )
-                    g.create_dataset(
-                        kind, data=packed, chunks=(max(1, min(V, 64)), nbytes), **_COMPRESSION
+                    _create_rows_dataset(
+                        g,
+                        kind,
+                        packed,
+                        max(1, min(V, GRID_CHUNK_ROWS)),
+                        c.compressed.get(f"grids/{conv}/{kind}"),
                     )
                 for k, col in columns.items():
                     g.create_dataset(k, data=col)

@@ -15,6 +15,7 @@ import json
 import os
 import time
 import zlib
+from collections import deque
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
@@ -38,9 +39,13 @@ from scdata.mesh import (
 )
 from scdata.parallel import ExecutorSpec, parallel_map
 from scdata.render.backends import DepthRenderer, create_renderer, describe_choice
-from scdata.render.groundtruth import object_ground_truth, view_record
+from scdata.render.groundtruth import ObjectGroundTruth, object_ground_truth, view_record
 from scdata.render.noise import NoiseConfig, apply_depth_noise
 from scdata.shard import (
+    GRID_CHUNK_ROWS,
+    GRID_KINDS,
+    POINT_CHUNK_ROWS,
+    ChunkCompressor,
     Shard,
     ShardContent,
     ShardError,
@@ -52,6 +57,10 @@ from scdata.shard import (
 )
 from scdata.views import ViewSet, view_set_from_spec
 from scdata.voxelize import BINVOX_METHOD
+
+#: Rendered views that may wait for the pipeline's helper thread (a 640 x 480 depth image is
+#: 1.2 MB): enough to hide the object's ground truth behind the first renders.
+PIPELINE_DEPTH = 64
 
 
 @dataclass(frozen=True)
@@ -305,15 +314,11 @@ def render_object(
 
     ss = _object_seed(config.seed, src.name)
     gt_rng, noise_ss = np.random.default_rng(ss.spawn(1)[0]), ss.spawn(1)[0]
-    t0 = time.perf_counter()
-    gt = object_ground_truth(lm.mesh, config.n_surface_points, config.occupancy_resolution, gt_rng)
-    t.ground_truth_object_s = time.perf_counter() - t0
 
-    renderer.set_mesh(lm.mesh)
-    cam_pose = world_from_camera(config.camera_position)
     V = len(vs)
     res = config.grid_resolution
-    partials: list[NDArray[np.float32]] = []
+    cam_pose = world_from_camera(config.camera_position)
+    partials: list[NDArray[np.float32]] = [np.zeros((0, 3), np.float32)] * V
     cfo = np.zeros((V, 4, 4))
     wfo = np.zeros((V, 4, 4))
     grids = {c: ViewGrids.empty(V, res) for c in config.conventions}
@@ -321,6 +326,25 @@ def render_object(
     pvox = np.zeros(V, np.int32)
     pin = np.zeros(V, np.float32)
     noise_rngs = [np.random.default_rng(s) for s in noise_ss.spawn(V)] if config.noise else []
+    # The shard's big datasets are compressed while the renderer works (ChunkCompressor),
+    # in the same chunking write_shard uses, so writing the shard is only I/O.
+    nbytes = (res**3 + 7) // 8
+    compressors = {"partial/points": ChunkCompressor(POINT_CHUNK_ROWS, (3,), np.float32)}
+    for c in config.conventions:
+        for kind in GRID_KINDS:
+            compressors[f"grids/{c}/{kind}"] = ChunkCompressor(
+                max(1, min(V, GRID_CHUNK_ROWS)), (nbytes,), np.uint8
+            )
+    gt_box: list[ObjectGroundTruth] = []
+
+    def ground_truth() -> float:
+        t0 = time.perf_counter()
+        gt_box.append(
+            object_ground_truth(
+                lm.mesh, config.n_surface_points, config.occupancy_resolution, gt_rng
+            )
+        )
+        return time.perf_counter() - t0
 
     def products(i: int, depth: NDArray[np.float32]) -> tuple[float, float]:
         """Everything made from one view's depth image; fills row ``i`` of the arrays."""
@@ -330,37 +354,48 @@ def render_object(
         pts = backproject_depth(depth, K)
         t2 = time.perf_counter()
         partials[i] = pts
-        rec = view_record(pts, gt, cfo[i], config.conventions, res)
+        rec = view_record(pts, gt_box[0], cfo[i], config.conventions, res)
         for c, vg in rec.grids.items():
             grids[c].set(i, vg.spec, vg.partial_surface, vg.gt_surface, vg.gt_filled)
         vpass[i], pvox[i], pin[i] = rec.varley_pass, rec.partial_voxels, rec.partial_in_gt
+        compressors["partial/points"].append(pts)
+        for c, g in grids.items():
+            for kind in GRID_KINDS:
+                compressors[f"grids/{c}/{kind}"].append(getattr(g, kind)[i])
         return t2 - t1, time.perf_counter() - t2
 
-    partials.extend([np.zeros((0, 3), np.float32)] * V)
-    # Pipelining: one helper thread turns view i's depth into points and grids while this
-    # thread renders view i + 1 (numpy / scipy release the GIL). Every view writes only its
-    # own rows, so the result does not depend on the timing.
+    def collect(f: Future[tuple[float, float]]) -> None:
+        bp, gv = f.result()
+        t.backproject_s += bp
+        t.ground_truth_views_s += gv
+        if on_view is not None:
+            on_view()
+
+    renderer.set_mesh(lm.mesh)
+    # Pipelining: one helper thread computes the object's ground truth, then turns each depth
+    # image into points, grids and compressed shard chunks, in view order, while this thread
+    # goes on rendering (numpy, scipy, Open3D and zlib release the GIL). Up to
+    # PIPELINE_DEPTH views wait for the helper (so the ground truth's time hides behind the
+    # first views' renders; memory stays bounded). Every view writes only its own rows, so
+    # the result does not depend on the timing.
     with ThreadPoolExecutor(max_workers=1) as pool:
-        pending: Future[tuple[float, float]] | None = None
+        gt_future = pool.submit(ground_truth)
+        pending: deque[Future[tuple[float, float]]] = deque()
         for i, view in enumerate(vs):
             wfo[i] = view.world_from_object
             cfo[i] = np.linalg.inv(cam_pose) @ wfo[i]
             t0 = time.perf_counter()
             depth = renderer.render_depth(cfo[i])
             t.render_s += time.perf_counter() - t0
-            if pending is not None:
-                bp, gv = pending.result()
-                t.backproject_s += bp
-                t.ground_truth_views_s += gv
-                if on_view is not None:
-                    on_view()
-            pending = pool.submit(products, i, depth)
-        if pending is not None:
-            bp, gv = pending.result()
-            t.backproject_s += bp
-            t.ground_truth_views_s += gv
-            if on_view is not None:
-                on_view()
+            while len(pending) >= PIPELINE_DEPTH:
+                collect(pending.popleft())
+            pending.append(pool.submit(products, i, depth))
+        t.ground_truth_object_s = gt_future.result()
+        while pending:
+            collect(pending.popleft())
+    gt = gt_box[0]
+    for comp in compressors.values():
+        comp.finish()
 
     if V and not any(len(p) for p in partials):
         raise MeshError(
@@ -404,6 +439,7 @@ def render_object(
             "config_hash": config.content_hash(),
         },
         versions=package_versions(),
+        compressed=compressors,
     )
     return content, t
 
