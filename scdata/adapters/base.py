@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Literal, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -81,16 +81,32 @@ class MeshOutput:
 
 @dataclass(frozen=True)
 class ImplicitOutput:
-    """An occupancy function of points in the input's frame: ``fn(points (N, 3)) -> (N,) in [0, 1]``.
+    """An occupancy function of points in the input's frame: ``fn(points (N, 3)) -> (N,)``.
 
-    ``fn`` may be a torch module / callable (autograd gives the gradient) or a numpy callable
-    with an optional analytic ``grad``; ``sampler`` overrides the sampler's defaults (dict of
-    :class:`scdata.adapters.sampling.SamplerConfig` fields).
+    ``output`` states what ``fn`` returns: ``"probability"`` (occupancy in [0, 1]) or
+    ``"logit"`` (the pre-sigmoid value, occupancy = sigmoid(logit)). The sampler steps in logit
+    space either way; logits keep the signal where a float32 sigmoid would underflow, so a
+    network should return them. ``fn`` may be a torch module / callable (autograd gives the
+    gradient) or a numpy callable with an optional analytic ``grad`` (of what ``fn`` returns);
+    ``sampler`` overrides the sampler's defaults (dict of
+    :class:`scdata.adapters.sampling.SamplerConfig` fields; its ``output`` is this one).
     """
 
     fn: Callable[..., Any]
     grad: Callable[..., Any] | None = None
     sampler: dict[str, Any] = field(default_factory=dict)
+    output: Literal["probability", "logit"] = "probability"
+
+    def __post_init__(self) -> None:
+        if self.output not in ("probability", "logit"):
+            raise ValueError(
+                f"ImplicitOutput.output must be 'probability' or 'logit', got {self.output!r}"
+            )
+        if "output" in self.sampler and self.sampler["output"] != self.output:
+            raise ValueError(
+                f"ImplicitOutput: sampler['output']={self.sampler['output']!r} contradicts "
+                f"output={self.output!r}; set ImplicitOutput.output only"
+            )
 
 
 Output = PointsOutput | GridOutput | MeshOutput | ImplicitOutput

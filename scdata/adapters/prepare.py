@@ -145,8 +145,10 @@ def prepare_input(sample: Sample, spec: InputSpec, seed: int = 0) -> ModelInput:
 
 
 def sampler_config(output: ImplicitOutput, base: SamplerConfig | None = None) -> SamplerConfig:
-    """``base`` (default :data:`DEFAULT_SAMPLER`) with the output's ``sampler`` overrides."""
+    """``base`` (default :data:`DEFAULT_SAMPLER`) with the output's ``sampler`` overrides and
+    its ``output`` (probability or logit)."""
     cfg = base if base is not None else DEFAULT_SAMPLER
+    cfg = replace(cfg, output=output.output)
     if not output.sampler:
         return cfg
     known = {f.name for f in fields(SamplerConfig)}

@@ -47,11 +47,16 @@ What ``fn`` can be (:func:`sample_implicit`):
   function's input units; error O(eps^2) for smooth ``f``; raise it for float32 functions,
   whose rounding error grows like 1e-7 / eps). Costs 7 evaluations per point per iteration.
 
-``SamplerConfig.output`` says whether ``fn`` returns a probability in ``[0, 1]`` (default) or a
-logit. For probabilities the ascent is ``grad g / max(g, prob_clip)``: the clip guards the
-division only (where ``g < prob_clip`` the model gives no usable signal anyway); this equals the
-gradient of BCE-with-logits at ``logit = log(g / (1 - g))`` with ``g`` clipped to
-``[prob_clip, 1 - prob_clip]`` in the denominators.
+``SamplerConfig.output`` (set from :attr:`scdata.adapters.ImplicitOutput.output`) says whether
+``fn`` returns a probability in ``[0, 1]`` (default) or a logit. The step is computed in logit
+space either way, as the published code's BCE-with-logits does, with nothing clamped: for a
+logit ``l``, ``grad log sigmoid(l) = sigmoid(-l) * grad l``; for a probability ``g`` (whose logit
+is ``l = log(g / (1 - g))``, ``grad l = grad g / (g (1 - g))``) the same quantity simplifies to
+``grad g / g``, computed in float64. A point far from the shape (a logit of -30: ``g`` about
+1e-13) therefore moves as in the published code, where an earlier ``max(g, 1e-7)`` froze every
+point below a logit of about -16. Only where ``g`` is exactly 0 (a float32 sigmoid underflows
+below a logit of about -103, float64 below about -745) is there no signal and the point stays;
+return logits (``output="logit"``) to avoid even that.
 
 All evaluation is chunked (``chunk_size`` points per call; finite differences use
 ``chunk_size // 7`` centres per call), so memory does not grow with ``n_points``. Start points
@@ -108,7 +113,6 @@ class SamplerConfig:
     backend: Backend = "auto"
     chunk_size: int = 65_536  #: points per call of fn
     fd_eps: float = 1e-4  #: central finite-difference step (numpy fn without grad)
-    prob_clip: float = 1e-7  #: lower clip of g in the division grad g / g
     adam_betas: tuple[float, float] = (0.9, 0.999)  #: "code" (torch.optim.Adam defaults)
     adam_eps: float = 1e-8  #: "code"
     torch_device: str | None = None  #: None: the module's parameters' device, else "cpu"
@@ -150,8 +154,6 @@ class SamplerConfig:
             raise bad("chunk_size", "must be >= 7")
         if not self.fd_eps > 0:
             raise bad("fd_eps", "must be > 0")
-        if not 0 < self.prob_clip < 0.5:
-            raise bad("prob_clip", "must be in (0, 0.5)")
         if not all(0 <= b < 1 for b in self.adam_betas) or len(self.adam_betas) != 2:
             raise bad("adam_betas", "need two values in [0, 1)")
         if not self.adam_eps > 0:
@@ -395,9 +397,13 @@ def _to_prob_and_ascent(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """(g, grad log g) from fn's output and its gradient (probability or logit)."""
     if cfg.output == "logit":
-        s = expit(out)
-        return s, (1.0 - s)[:, None] * dout
-    return out, dout / np.maximum(out, cfg.prob_clip)[:, None]
+        # d/dl log sigmoid(l) = sigmoid(-l): exact for every l (1 - sigmoid(l) loses it for l > 37)
+        return expit(out), expit(-out)[:, None] * dout
+    # grad log g = grad g / g (= sigmoid(-l) grad l at l = logit(g)); g == 0 carries no signal.
+    ascent = np.zeros_like(dout)
+    pos = out > 0.0
+    ascent[pos] = dout[pos] / out[pos, None]
+    return out, ascent
 
 
 class _NumpyEvaluator:

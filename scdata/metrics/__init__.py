@@ -4,6 +4,7 @@ Points (``scdata.metrics.points``): :func:`directional_terms`, :func:`chamfer_l1
 :func:`chamfer_l2`, :func:`fscore`, :func:`hausdorff`, and :func:`point_metrics` (all of them from
 one pair of KD-tree queries: the fast path for scoring). Voxels (``scdata.metrics.voxels``):
 :func:`jaccard` (with voxel precision / recall, empty-union flag), :func:`voxelize_points`.
+USN's mesh Jaccard (``scdata.metrics.mesh_jaccard``): :func:`usn_mesh_jaccard`.
 Statistics (``scdata.metrics.stats``): :func:`summarize`, :func:`bootstrap_ci`,
 :func:`paired_compare`. Confidence (``scdata.metrics.confidence``):
 :func:`precision_confidence_curve`, :func:`calibration`, :func:`save_confidence_plots`.
@@ -21,6 +22,7 @@ from scdata.metrics.confidence import (
     precision_confidence_curve,
     save_confidence_plots,
 )
+from scdata.metrics.mesh_jaccard import MeshJaccard, usn_mesh_jaccard
 from scdata.metrics.points import (
     DEFAULT_TAUS,
     DirectionalTerms,
@@ -51,6 +53,7 @@ __all__ = [
     "DirectionalTerms",
     "FScore",
     "Hausdorff",
+    "MeshJaccard",
     "PairedComparison",
     "PointScores",
     "PrecisionCurve",
@@ -72,6 +75,7 @@ __all__ = [
     "precision_confidence_curve",
     "save_confidence_plots",
     "summarize",
+    "usn_mesh_jaccard",
     "voxelize_points",
 ]
 

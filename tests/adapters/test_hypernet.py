@@ -257,7 +257,9 @@ def test_adapter_returns_implicit_occupancy(splits: Path) -> None:
     inp = ModelInput("x/0_0_0", pts, "normalized", norm, np.eye(4))
     (out,) = a.complete([inp])
     assert isinstance(out, ImplicitOutput)
-    g = out.fn(torch.from_numpy(pts[:100]))
+    assert out.output == "logit"  # the sampler steps on logits, as the published code does
+    logit = out.fn(torch.from_numpy(pts[:100]))
+    g = torch.sigmoid(logit)
     assert g.shape == (100,) and float(g.min()) >= 0 and float(g.max()) <= 1
     with pytest.raises(ValueError, match="normalized"):
         a.complete([replace(inp, frame="camera")])

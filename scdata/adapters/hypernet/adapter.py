@@ -3,14 +3,15 @@
 Input: 2048 partial points in the ``normalized`` frame, normalised by the partial's bounding
 box (``partial_bbox``: no ground truth at test time). Output: one :class:`ImplicitOutput` per
 input, whose ``fn`` is that input's generated implicit MLP (a torch module, points ``(N, 3)``
-in the normalised frame -> occupancy in [0, 1]); scdata samples it with the seed's Algorithm 1
+in the normalised frame -> occupancy *logits*, ``output="logit"``, as the published code
+samples them with BCE-with-logits); scdata samples it with the seed's Algorithm 1
 (:func:`scdata.adapters.sampling.sample_implicit`, paper defaults unless ``sampler`` overrides
 them), and every sampled point's confidence is its occupancy, so the confidence-aware scores
 apply.
 
 >>> a = HypernetAdapter("runs/tiny/best.pt")                       # doctest: +SKIP
 >>> out = a.complete([model_input])[0]                             # doctest: +SKIP
->>> res = sample_implicit(out.fn, SamplerConfig(**out.sampler))    # doctest: +SKIP
+>>> res = sample_implicit(out.fn, SamplerConfig(**out.sampler, output=out.output))  # doctest: +SKIP
 """
 
 from __future__ import annotations
@@ -156,11 +157,13 @@ class HypernetAdapter:
                         self.model.generate(torch.from_numpy(p)[None].to(self.device))
                         for p in chunk
                     ]
-                    fns = [split_params(pp)[0] for pp in params]
+                    fns = [split_params(pp, "logit")[0] for pp in params]
                 else:
                     x = torch.from_numpy(np.stack(chunk)).to(self.device)
-                    fns = split_params(self.model.generate(x))
-                outs.extend(ImplicitOutput(fn=f, sampler=dict(self.sampler)) for f in fns)
+                    fns = split_params(self.model.generate(x), "logit")
+                outs.extend(
+                    ImplicitOutput(fn=f, sampler=dict(self.sampler), output="logit") for f in fns
+                )
         return outs
 
 
@@ -219,7 +222,8 @@ def surface_jaccard(
             )
             out = adapter.complete([inp])[0]
             assert isinstance(out, ImplicitOutput)
-            res = sample_implicit(out.fn, SamplerConfig(**{**out.sampler, **(sampler or {})}))
+            cfg = SamplerConfig(**{**out.sampler, **(sampler or {}), "output": out.output})
+            res = sample_implicit(out.fn, cfg)
             spec = s.grid_spec(convention)
             if spec is None:
                 raise ValueError(f"{split_path}: sample {s.sample_id} has no {convention} grid")

@@ -401,11 +401,17 @@ class Hypernet(nn.Module):
 
 class ImplicitFunction(nn.Module):
     """One cloud's generated implicit MLP as a module: points ``(Q, 3)`` -> occupancy ``(Q,)`` in
-    [0, 1] (the sigmoid of the logits). The generated parameters are buffers, detached from the
-    hypernetwork, so the sampler's autograd touches the points only."""
+    [0, 1] (the sigmoid of the logits), or the logits themselves with ``output="logit"``. The
+    generated parameters are buffers, detached from the hypernetwork, so the sampler's autograd
+    touches the points only."""
 
-    def __init__(self, params: list[LayerParams]) -> None:
+    def __init__(self, params: list[LayerParams], output: str = "probability") -> None:
         super().__init__()
+        if output not in ("probability", "logit"):
+            raise ValueError(
+                f"ImplicitFunction: output must be probability or logit, got {output!r}"
+            )
+        self.output = output
         self.n_layers = len(params)
         for i, (w, b, s) in enumerate(params):
             self.register_buffer(f"w{i}", w.detach().clone())
@@ -428,13 +434,16 @@ class ImplicitFunction(nn.Module):
         return implicit_forward(self.params(), x[None])[0]
 
     def forward(self, points: Tensor) -> Tensor:
-        return torch.sigmoid(self.logits(points))
+        logits = self.logits(points)
+        return logits if self.output == "logit" else torch.sigmoid(logits)
 
 
-def split_params(params: list[LayerParams]) -> list[ImplicitFunction]:
+def split_params(params: list[LayerParams], output: str = "probability") -> list[ImplicitFunction]:
     """One :class:`ImplicitFunction` per cloud of a batch of generated parameters."""
     b = params[0][0].shape[0]
-    return [ImplicitFunction([(w[i], bb[i], s[i]) for w, bb, s in params]) for i in range(b)]
+    return [
+        ImplicitFunction([(w[i], bb[i], s[i]) for w, bb, s in params], output) for i in range(b)
+    ]
 
 
 def count_parameters(model: nn.Module) -> int:
