@@ -54,13 +54,14 @@ def test_builtin_demo_subset_equals_demo_data(tmp_path: Path) -> None:
     doc = {
         **doc,
         "objects": [o for o in doc["objects"] if o["name"] in names],
-        "render": {**doc["render"], "views": "every:200"},
+        # a coarser solid than the default 256^3 keeps the test fast (both sides the same)
+        "render": {**doc["render"], "views": "every:200", "occupancy_resolution": 64},
         "splits": {"default": {"seed": 0, "n_val_objects": 1}},
     }
     r = parse_recipe(doc, "builtin-demo-subset")
     build(r, tmp_path / "built", progress=False)
     demo = tmp_path / "demo"
-    cfg = RenderConfig(renderer="auto", views="every:200", seed=0)
+    cfg = RenderConfig(renderer="auto", views="every:200", seed=0, occupancy_resolution=64)
     render_objects(
         builtin_sources([o["name"] for o in doc["objects"]]), demo / "shards", cfg, progress=False
     )
