@@ -364,6 +364,13 @@ def _build_locked(
         if done:
             res.reused.append(o.name)
             continue
+        path = shard_path(shards, o.name)
+        if path.exists() and not rec.get("shard"):
+            # never replace a file this build did not write (a user's shard, another run's)
+            raise BuildError(
+                f"{path}: a file this build did not write is where object {o.name}'s shard goes; "
+                "it was left untouched: move it away or build into another --out"
+            )
         if o.builtin is not None:
             todo.append(ObjectSource(o.name, builtin=o.builtin, source=o.source))
         else:
@@ -375,6 +382,10 @@ def _build_locked(
     step = max(1, jobs)
     for i in range(0, len(todo), step):
         chunk = todo[i : i + step]
+        for src in chunk:  # claimed before rendering: a kill mid-write leaves a shard of ours
+            claim = record["objects"].setdefault(src.name, {})
+            claim.update(shard=f"shards/{src.name}.h5", signature=None)
+        _write_record(out, record)
         say(f"rendering {', '.join(s.name for s in chunk)} into {shards}")
         # force: a shard of the same render config but another source / recipe part is stale
         summary = render_objects(

@@ -199,13 +199,40 @@ def test_resume_after_sigkill(server: LoopbackServer, tmp_path: Path) -> None:
     ranges = [rng for p, rng in server.served.requests if p == path]
     assert ranges == [f"bytes={have}-"]  # resumed where the killed build stopped
     assert verify(out / "splits" / "default") == []
-    # same arrays as a build that was never killed
+    # killed again, now while it renders (after its first shard): the rerun finishes the job
     clean = tmp_path / "clean"
+    proc = subprocess.Popen(
+        [*cmd[:-1], str(clean), "--no-progress"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        assert wait_for(lambda: bool(list((clean / "shards").glob("*.h5"))))
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=30)
     build(load_recipe(rfile), clean, progress=False)
+    assert verify(clean / "splits" / "default") == []
+    # same arrays as the build killed in its download
     for s in ("train_views", "holdout_views", "holdout_models", "val"):
         assert assert_same_arrays(
             out / "splits/default" / f"{s}.h5", clean / "splits/default" / f"{s}.h5"
         )
+
+
+def test_never_replaces_a_file_it_did_not_write(server: LoopbackServer, tmp_path: Path) -> None:
+    arcs = archives()
+    serve(server, arcs)
+    out = tmp_path / "out"
+    (out / "shards").mkdir(parents=True)
+    mine = out / "shards" / "orange.h5"
+    mine.write_bytes(b"my own file")
+    with pytest.raises(BuildError, match=r"orange\.h5: a file this build did not write"):
+        build(parse_recipe(recipe_doc(server.url, arcs), "tiny.yaml"), out, progress=False)
+    assert mine.read_bytes() == b"my own file"
 
 
 def test_recipe_errors(tmp_path: Path) -> None:
