@@ -94,6 +94,33 @@ def available_adapters() -> dict[str, str]:
     return out
 
 
+def adapter_arguments(ref: str) -> list[tuple[str, str]]:
+    """The ``--adapter-arg`` keys an adapter accepts: ``[(name, "default" or "required")]``
+    from its factory's signature (``**kwargs`` as ``**name``); ``[]`` for an adapter object.
+    Raises :class:`AdapterLoadError` when the reference cannot be resolved (imports the
+    factory's module, not the model's weights)."""
+    import inspect
+
+    obj = _resolve(ref)
+    if not callable(obj) or (hasattr(obj, "complete") and not isinstance(obj, type)):
+        return []
+    try:
+        sig = inspect.signature(obj)
+    except (TypeError, ValueError):
+        return []
+    out: list[tuple[str, str]] = []
+    for p in sig.parameters.values():
+        if p.kind is p.VAR_POSITIONAL or p.name == "self":
+            continue
+        if p.kind is p.VAR_KEYWORD:
+            out.append((f"**{p.name}", "any further key"))
+        elif p.default is p.empty:
+            out.append((p.name, "required"))
+        else:
+            out.append((p.name, repr(p.default)))
+    return out
+
+
 def _import_module(modname: str, ref: str) -> Any:
     if modname.endswith(".py") or os.sep in modname or "/" in modname:
         path = Path(modname)

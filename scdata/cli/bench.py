@@ -39,8 +39,8 @@ def add_parser(sub: Any) -> None:
             "the group scdata.adapters. Resumable: rerun the same command to continue."
         ),
     )
-    p.add_argument("split_dir", help="folder written by `scdata split`")
-    p.add_argument("--out", required=True, help="report folder")
+    p.add_argument("split_dir", nargs="?", help="folder written by `scdata split`")
+    p.add_argument("--out", default=None, help="report folder (required unless --list-adapters)")
     p.add_argument("--adapter", dest="adapters", action=_Adapter, default=None, metavar="REF",
                    help="a model to benchmark (repeatable)")  # fmt: skip
     p.add_argument("--adapter-arg", action=_AdapterArg, metavar="KEY=VALUE",
@@ -54,10 +54,16 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--chunk-size", type=int, default=128,
                    help="samples per chunk: the unit of resume and of a worker's task (default 128)")  # fmt: skip
     p.add_argument("--conventions", default="varley,hyperpcr", help="grid conventions scored")
-    p.add_argument("--gallery", type=int, default=4, help="samples in the gallery (default 4)")
+    p.add_argument("--gallery", type=int, default=1,
+                   help="the gallery shows each model's K best, its median and K worst samples "
+                        "(default 1; 0: no gallery)")  # fmt: skip
+    p.add_argument("--save-completions", action="store_true",
+                   help="also write every completion where `scdata score` reads it: "
+                        "REPORT/completions/<adapter>/<split>/<object>/<view id>.npy (camera frame)")  # fmt: skip
     p.add_argument("--no-resume", action="store_true", help="redo finished chunks")
     p.add_argument("--no-progress", action="store_true")
-    p.add_argument("--list-adapters", action="store_true", help="list known adapters and exit")
+    p.add_argument("--list-adapters", action="store_true",
+                   help="list the known adapters and their --adapter-arg keys, and exit")  # fmt: skip
     add_executor_args(p)
     p.set_defaults(func=run)
 
@@ -65,15 +71,14 @@ def add_parser(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     from scdata.adapters.registry import (
         AdapterLoadError,
-        available_adapters,
         load_adapter,
         parse_adapter_args,
     )
 
     if args.list_adapters:
-        for n, ref in available_adapters().items():
-            print(f"{n:14s} {ref}")
-        return 0
+        return _list_adapters()
+    if args.split_dir is None or args.out is None:
+        return die("give SPLITDIR and --out REPORT (or --list-adapters)")
     if not args.adapters:
         return die("give at least one --adapter (e.g. --adapter partial --adapter oracle)")
     from scdata.bench import AdapterRef, BenchConfig, run_bench
@@ -108,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
             chunk_size=args.chunk_size,
             score=ScoreConfig(conventions=tuple(c.strip() for c in args.conventions.split(","))),
             gallery=args.gallery,
+            save_completions=args.save_completions,
             resume=not args.no_resume,
             progress=not args.no_progress,
         )
@@ -123,6 +129,27 @@ def run(args: argparse.Namespace) -> int:
         return die(str(e))
     print(_table(files))
     print(f"report: {files['report_html']}")
+    return 0
+
+
+def _list_adapters() -> int:
+    from scdata.adapters.registry import AdapterLoadError, adapter_arguments, available_adapters
+
+    for n, ref in available_adapters().items():
+        print(f"{n:14s} {ref}")
+        try:
+            args = adapter_arguments(n)
+        except AdapterLoadError as e:
+            print(f"{'':14s}   (cannot list its arguments: {e})")
+            continue
+        if not args:
+            print(f"{'':14s}   no arguments")
+        for k, d in args:
+            if k.startswith("**"):
+                print(f"{'':14s}   --adapter-arg KEY=...  (any further key, into {k[2:]})")
+            else:
+                what = d if d == "required" else f"default {d}"
+                print(f"{'':14s}   --adapter-arg {k}=...  ({what})")
     return 0
 
 

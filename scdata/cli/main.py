@@ -24,6 +24,7 @@ VERBS = (
     "compare",
     "bench",
     "grasp",
+    "export",
     "train",
     "fetch",
 )

@@ -24,7 +24,7 @@ Directory of per-sample files: ``<dir>/<object>/<view_id>.<ext>`` or
 * ``.npy`` — points (M, 3), points + confidence (M, 4), or a 40^3 grid (bool / probability);
 * ``.ply`` — points (a vertex-only PLY; a ``confidence`` vertex property is read) or a mesh
   (a PLY with faces), via trimesh;
-* ``.pcd`` — points, via Open3D;
+* ``.pcd`` — points, via Open3D (a ``confidence`` field is read);
 * ``.obj`` — a mesh, via trimesh.
 
 Frames are *declared* (``frame`` = camera | object | normalized, ``normalization`` =
@@ -287,12 +287,26 @@ def read_completion_file(
 
         if not p.is_file() or p.stat().st_size == 0:
             raise CompletionError(f"{p}: missing or empty .pcd file")
-        cloud = o3d.io.read_point_cloud(str(p), format="pcd")  # type: ignore[arg-type]
-        pts = np.asarray(cloud.points, dtype=np.float64)
+        # the tensor reader keeps extra fields: a `confidence` field is the points' confidence
+        t_io: Any = o3d.t.io
+        cloud = t_io.read_point_cloud(str(p))
+        attrs = cloud.point
+        pts = (
+            np.asarray(attrs.positions.numpy(), dtype=np.float64).reshape(-1, 3)
+            if "positions" in attrs
+            else np.zeros((0, 3))
+        )
         if len(pts) == 0:
             raise CompletionError(f"{p}: no points read from the .pcd file (truncated or corrupt?)")
+        conf = (
+            np.asarray(attrs.confidence.numpy(), dtype=np.float64).reshape(-1)
+            if "confidence" in attrs
+            else None
+        )
+        if conf is not None and len(conf) != len(pts):
+            conf = None
         return completion_from_array(
-            sample_id, pts, frame=frame, normalization=normalization, source=src
+            sample_id, pts, confidence=conf, frame=frame, normalization=normalization, source=src
         )
     if ext in (".ply", ".obj"):
         return _read_trimesh_file(p, sample_id, frame, normalization)
@@ -340,9 +354,15 @@ def _ply_confidence(loaded: Any, n: int) -> NDArray[np.float64] | None:
     """A ``confidence`` vertex property of a PLY (trimesh keeps the raw PLY elements)."""
     raw = getattr(loaded, "metadata", {}).get("_ply_raw", {})
     data = raw.get("vertex", {}).get("data") if isinstance(raw, dict) else None
-    if data is None or data.dtype.names is None or "confidence" not in data.dtype.names:
+    if isinstance(data, dict):  # trimesh >= 4: a dict of per-property arrays
+        col = data.get("confidence")
+    elif data is not None and data.dtype.names is not None and "confidence" in data.dtype.names:
+        col = data["confidence"]
+    else:
+        col = None
+    if col is None:
         return None
-    c = np.asarray(data["confidence"], dtype=np.float64).reshape(-1)
+    c = np.asarray(col, dtype=np.float64).reshape(-1)
     return c if len(c) == n else None
 
 
