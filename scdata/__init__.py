@@ -9,7 +9,7 @@ from typing import Any
 
 __version__ = "0.1.0"
 
-__all__ = ["__version__", "open_split"]
+__all__ = ["__version__", "normalize", "open_split"]
 
 
 def __getattr__(name: str) -> Any:
@@ -18,4 +18,8 @@ def __getattr__(name: str) -> Any:
         from scdata.splits.reader import open_split
 
         return open_split
+    if name == "normalize":
+        from scdata.completion import normalize
+
+        return normalize
     raise AttributeError(f"module 'scdata' has no attribute {name!r}")

@@ -51,6 +51,31 @@ def normalization_of(
     raise ValueError(f"unknown normalization {name!r}; use one of {NORMALIZATIONS}")
 
 
+def normalize(sample: Any, how: str = "partial_bbox") -> Normalization:
+    """The unit-box normalisation ``how`` of a split sample, exactly as scdata computes it.
+
+    ``partial_bbox``: ``center`` = the centre ``(min + max) / 2`` of the axis-aligned bounding
+    box of the sample's **whole** partial cloud (camera frame, every back-projected point of
+    the view, before any subsampling to a model's input size), ``scale`` = that box's largest
+    side ``max(max - min)``. ``gt_bbox``: the same on the ground-truth surface samples in the
+    camera frame (Rosasco et al.'s evaluation; it uses the ground truth). Normalised points are
+    ``(p - center) / scale`` (:meth:`Normalization.apply`), so a model's output maps back with
+    :meth:`Normalization.invert`. ``sample``: a :class:`scdata.splits.reader.Sample` (open the
+    split with ``n_points=None``: a subsample's box is smaller, and this refuses it) or any
+    object with ``partial_points`` (camera frame) and, for ``gt_bbox``, ``gt_points_camera``.
+    """
+    partial = np.asarray(sample.partial_points, dtype=np.float64)
+    n_whole = getattr(sample, "n_partial", None)
+    if how == "partial_bbox" and n_whole is not None and len(partial) < int(n_whole):
+        raise ValueError(
+            f"{getattr(sample, 'sample_id', 'sample')}: partial_bbox is defined on the whole "
+            f"partial cloud ({n_whole} points) but this sample holds a subsample of "
+            f"{len(partial)}; open the split with n_points=None"
+        )
+    gt = np.asarray(sample.gt_points_camera, dtype=np.float64) if how == "gt_bbox" else None
+    return normalization_of(how, partial, gt)
+
+
 class CompletionError(ValueError):
     """A completion is malformed; the message names the sample (and file, when known)."""
 

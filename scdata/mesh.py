@@ -1,7 +1,9 @@
 """Loading object meshes: OBJ (+MTL), PLY, STL, OFF, glTF / GLB, via trimesh.
 
-Conventions of a loaded mesh (the OBJECT frame): metres, z up, centred on its bounding-box
-centre (so the object sits at the world origin as in the protocol), a single triangle mesh.
+Conventions of a loaded mesh (the OBJECT frame): metres, z up, with the chosen centre at the
+origin (``LoadOptions.center``: the bounding-box centre by default, or the file's own origin,
+or the surface centroid), a single triangle mesh. The protocol rotates each object about the
+object frame's origin, so the centre decides what each view sees.
 Scenes are flattened with their node transforms; textures and materials are ignored (a missing
 texture never fails a load, because only geometry is used).
 """
@@ -20,6 +22,12 @@ from numpy.typing import NDArray
 
 MESH_EXTENSIONS = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
 UpAxis = Literal["auto", "z", "y"]
+#: What the object frame's origin is (the point the views rotate the object about):
+#: ``bbox`` = the bounding-box centre, ``origin`` = the mesh file's own origin (the published
+#: Gazebo pipelines: the model origin), ``centroid`` = the area-weighted surface centroid
+#: (trimesh's ``Trimesh.centroid``).
+Center = Literal["bbox", "origin", "centroid"]
+CENTERS: tuple[str, ...] = ("bbox", "origin", "centroid")
 
 
 class MeshError(ValueError):
@@ -33,15 +41,20 @@ class LoadOptions:
     ``up_axis``: the file's up axis. ``"auto"`` means y for glTF/GLB (the glTF spec says y-up)
     and z for every other format; ``"y"`` rotates +y to +z (x stays x); ``"z"`` leaves it.
     ``scale``: multiply coordinates by this to get metres (1.0 for files already in metres;
-    0.001 for millimetres). ``center``: translate the bounding-box centre to the origin.
+    0.001 for millimetres). ``center``: which point becomes the object frame's origin
+    (:data:`CENTERS`; ``True`` / ``False`` are read as ``"bbox"`` / ``"origin"``).
     """
 
     up_axis: UpAxis = "auto"
     scale: float = 1.0
-    center: bool = True
+    center: Center = "bbox"
     repair: bool = True
 
     def __post_init__(self) -> None:
+        if isinstance(self.center, bool):  # the earlier boolean field
+            object.__setattr__(self, "center", "bbox" if self.center else "origin")
+        if self.center not in CENTERS:
+            raise ValueError(f"center must be one of {', '.join(CENTERS)}, got {self.center!r}")
         if self.up_axis not in ("auto", "y", "z"):
             raise ValueError(f"up axis must be auto, y or z, got {self.up_axis!r}")
         s = float(self.scale)
@@ -68,7 +81,7 @@ class LoadedMesh:
     path: str
     sha256: str
     up_axis: str
-    offset: NDArray[np.float64]  # translation applied (after scale / up-axis) to centre it
+    offset: NDArray[np.float64]  # translation applied (after scale / up-axis): -(the centre)
     watertight: bool
     report: dict[str, Any] = field(default_factory=dict)
 
@@ -223,11 +236,8 @@ def load_mesh(path: str | os.PathLike[str], options: LoadOptions | None = None) 
     v = np.asarray(mesh.vertices, dtype=np.float64) * float(opts.scale)
     if up == "y":
         v = v @ Y_UP_TO_Z_UP.T
-    offset = np.zeros(3)
-    if opts.center:
-        lo, hi = v.min(axis=0), v.max(axis=0)
-        offset = -(lo + hi) / 2.0
-        v = v + offset
+    offset = -center_point(v, np.asarray(mesh.faces), opts.center)
+    v = v + offset
     out = trimesh.Trimesh(vertices=v, faces=np.asarray(mesh.faces), process=False)
     return LoadedMesh(
         mesh=out,
@@ -240,13 +250,29 @@ def load_mesh(path: str | os.PathLike[str], options: LoadOptions | None = None) 
     )
 
 
-def from_trimesh(mesh: trimesh.Trimesh, name: str, sha256: str, center: bool = True) -> LoadedMesh:
+def center_point(
+    vertices: NDArray[np.floating[Any]], faces: NDArray[np.integer[Any]], center: str
+) -> NDArray[np.float64]:
+    """The point of a mesh that ``center`` names (:data:`CENTERS`), in its own coordinates."""
+    v = np.asarray(vertices, dtype=np.float64)
+    if center == "bbox":
+        return np.asarray((v.min(axis=0) + v.max(axis=0)) / 2.0, dtype=np.float64)
+    if center == "origin":
+        return np.zeros(3)
+    if center == "centroid":
+        m = trimesh.Trimesh(vertices=v, faces=np.asarray(faces), process=False)
+        return np.asarray(m.centroid, dtype=np.float64)
+    raise ValueError(f"center must be one of {', '.join(CENTERS)}, got {center!r}")
+
+
+def from_trimesh(
+    mesh: trimesh.Trimesh, name: str, sha256: str, center: str | bool = "bbox"
+) -> LoadedMesh:
     """Wrap an in-memory mesh (e.g. a built-in object) as a :class:`LoadedMesh`."""
     m, report = prepare_mesh(mesh, name)
     v = np.asarray(m.vertices, dtype=np.float64)
-    offset = np.zeros(3)
-    if center:
-        offset = -(v.min(axis=0) + v.max(axis=0)) / 2.0
-        v = v + offset
+    c = ("bbox" if center else "origin") if isinstance(center, bool) else center
+    offset = -center_point(v, np.asarray(m.faces), c)
+    v = v + offset
     out = trimesh.Trimesh(vertices=v, faces=np.asarray(m.faces), process=False)
     return LoadedMesh(out, name, sha256, "z", offset, bool(out.is_watertight), report)

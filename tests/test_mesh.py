@@ -125,3 +125,31 @@ def test_generic_file_names_take_the_object_folder() -> None:
     assert object_name_for("ycb/005_tomato_soup_can/poisson/textured.ply") == "005_tomato_soup_can"
     assert object_name_for("x/006_mustard_bottle_textured.obj") == "006_mustard_bottle"
     assert object_name_for("avocado_poisson_000.ply") == "avocado_poisson_000"
+
+
+def test_center_choices(tmp_path: Path) -> None:
+    # a box off the origin
+    box = trimesh.creation.box((0.1, 0.2, 0.3))
+    box.apply_translation(
+        [0.05, 0.1, 0.15]
+    )  # box from 0 to (0.1, 0.2, 0.3): centre (0.05, 0.1, 0.15)
+    box.export(tmp_path / "b.ply")
+    bbox = load_mesh(tmp_path / "b.ply", LoadOptions(center="bbox"))
+    np.testing.assert_allclose(bbox.offset, [-0.05, -0.1, -0.15], atol=1e-9)
+    origin = load_mesh(tmp_path / "b.ply", LoadOptions(center="origin"))
+    np.testing.assert_allclose(origin.offset, 0.0)
+    np.testing.assert_allclose(origin.mesh.bounds, [[0, 0, 0], [0.1, 0.2, 0.3]], atol=1e-9)
+    # surface centroid of a box by hand: faces weighted by area = its centre too
+    cen = load_mesh(tmp_path / "b.ply", LoadOptions(center="centroid"))
+    np.testing.assert_allclose(cen.offset, [-0.05, -0.1, -0.15], atol=1e-9)
+    # an L made of two unit-area squares: centroid = mean of the square centres
+    sq = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    v = np.vstack([sq, sq + np.array([3.0, 0, 0])])
+    f = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]])
+    trimesh.Trimesh(v, f, process=False).export(tmp_path / "two.ply")
+    two = load_mesh(tmp_path / "two.ply", LoadOptions(center="centroid", up_axis="z"))
+    np.testing.assert_allclose(two.offset, [-2.0, -0.5, 0.0], atol=1e-9)
+    assert LoadOptions(center=True).center == "bbox"  # type: ignore[arg-type]
+    assert LoadOptions(center=False).center == "origin"  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="center must be one of bbox, origin, centroid"):
+        LoadOptions(center="middle")  # type: ignore[arg-type]

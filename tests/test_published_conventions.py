@@ -154,3 +154,27 @@ def test_binvox_spec_is_binvox_normalisation() -> None:
     assert spec.origin == (-1.0, 0.0, 2.0) and spec.voxel_size == 2.0 / 256
     with pytest.raises(ValueError, match="no extent"):
         binvox_spec(np.zeros(3), np.zeros(3), 256)
+
+
+def test_normalize_partial_bbox_by_hand() -> None:
+    from types import SimpleNamespace
+
+    import scdata
+
+    partial = np.array([[0.1, -0.2, 0.9], [0.3, 0.0, 1.1], [0.2, -0.1, 1.0]])
+    gt = np.array([[0.0, -0.3, 0.8], [0.5, 0.1, 1.3]])
+    s = SimpleNamespace(
+        sample_id="o/0_0_0", partial_points=partial, n_partial=3, gt_points_camera=gt
+    )
+    n = scdata.normalize(s, "partial_bbox")
+    # box (0.1, -0.2, 0.9) .. (0.3, 0.0, 1.1): centre (0.2, -0.1, 1.0), largest side 0.2
+    np.testing.assert_allclose(n.center, [0.2, -0.1, 1.0], atol=1e-12)
+    assert n.scale == pytest.approx(0.2) and n.source == "partial"
+    np.testing.assert_allclose(n.apply(partial)[1], [0.5, 0.5, 0.5], atol=1e-12)
+    g = scdata.normalize(s, "gt_bbox")
+    np.testing.assert_allclose(g.center, [0.25, -0.1, 1.05], atol=1e-12)
+    assert g.scale == pytest.approx(0.5) and g.source == "ground_truth"
+    with pytest.raises(ValueError, match="whole partial cloud"):
+        scdata.normalize(SimpleNamespace(**{**vars(s), "n_partial": 10}), "partial_bbox")
+    with pytest.raises(ValueError, match="unknown normalization"):
+        scdata.normalize(s, "unit_sphere")

@@ -41,7 +41,7 @@ from scdata.adapters.base import (
 )
 from scdata.adapters.sampling import SamplerConfig, sample_implicit
 from scdata.camera import transform_points
-from scdata.completion import FRAMES, NORMALIZATIONS, Completion, CompletionError, normalization_of
+from scdata.completion import FRAMES, NORMALIZATIONS, Completion, CompletionError, normalize
 from scdata.grids import Normalization
 from scdata.splits.reader import Sample, fixed_size, sample_rng
 
@@ -75,8 +75,7 @@ def input_normalization(sample: Sample, spec: InputSpec) -> Normalization | None
     """The normalisation of the ``normalized`` frame (None for the other frames)."""
     if spec.frame != "normalized":
         return None
-    gt = sample.gt_points_camera if spec.normalization == "gt_bbox" else None
-    return normalization_of(spec.normalization, sample.partial_points, gt)
+    return normalize(sample, str(spec.normalization))
 
 
 def camera_to_frame(

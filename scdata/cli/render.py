@@ -11,6 +11,7 @@ from scdata.cli.common import add_executor_args, add_seed, die, executor_from_ar
 
 def add_parser(sub: Any) -> None:
     from scdata.grids import CONVENTIONS, DEFAULT_CONVENTIONS
+    from scdata.mesh import CENTERS
 
     p = sub.add_parser(
         "render",
@@ -53,6 +54,14 @@ def add_parser(sub: Any) -> None:
         default="auto",
         choices=["auto", "z", "y"],
         help="up axis of the mesh files (auto: y for glTF)",
+    )
+    p.add_argument(
+        "--center",
+        default="bbox",
+        choices=CENTERS,
+        help="the point the views rotate the object about: bbox (its box centre, default), "
+        "origin (the mesh file's origin: the published Gazebo pipelines) or centroid (surface "
+        "centroid); recorded in the shard",
     )
     p.add_argument(
         "--scale", type=float, default=1.0, help="multiply mesh coordinates by this to get metres"
@@ -109,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
             conventions=convs,
             noise=NoiseConfig(dropout=args.dropout) if args.noise else None,
             seed=args.seed,
-            load=LoadOptions(up_axis=args.up_axis, scale=args.scale),
+            load=LoadOptions(up_axis=args.up_axis, scale=args.scale, center=args.center),
         )
         if args.dropout and not args.noise:
             raise ValueError("--dropout is part of the noise model: add --noise")

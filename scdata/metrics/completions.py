@@ -52,7 +52,7 @@ from scdata.completion import (
     Completion,
     CompletionError,
     Frame,
-    normalization_of,
+    normalize,
 )
 from scdata.grids import GRID_RESOLUTION, Normalization, check_conventions
 from scdata.metrics.voxels import binarize
@@ -689,8 +689,7 @@ def normalization_for(sample: Any, normalization: str) -> Normalization:
         raise CompletionError(
             f"{sample.sample_id}: unknown normalization {normalization!r}; use {NORMALIZATIONS}"
         )
-    gt = sample.gt_points_camera if normalization == "gt_bbox" else None
-    return normalization_of(normalization, sample.partial_points, gt)
+    return normalize(sample, normalization)
 
 
 def _to_camera(p: NDArray[Any], completion: Completion, sample: Any) -> NDArray[np.float64]:

@@ -250,7 +250,9 @@ def load_source(src: ObjectSource, opts: LoadOptions) -> LoadedMesh:
         from scdata.objects import builtin_sha256, get_builtin
 
         obj = get_builtin(src.builtin)
-        return from_trimesh(obj.mesh(), f"builtin:{src.builtin}", builtin_sha256(obj))
+        return from_trimesh(
+            obj.mesh(), f"builtin:{src.builtin}", builtin_sha256(obj), center=opts.center
+        )
     if src.path is None:
         raise ValueError(f"object {src.name!r}: neither a path nor a built-in name")
     return load_mesh(src.path, opts)

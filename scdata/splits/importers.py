@@ -53,6 +53,13 @@ MESH_SUFFIXES = (".ply", ".obj", ".stl", ".off", ".glb", ".gltf")
 _VIEW_FILE = re.compile(r"^_(\d+)_(\d+)_(\d+)_pc\.(pcd|npy)$")
 
 
+def _load_options(config: VarleyImportConfig) -> Any:
+    """How the importer loads a mesh: the file's own frame (the Gazebo model origin)."""
+    from scdata.mesh import LoadOptions
+
+    return LoadOptions(up_axis=config.mesh_up_axis, center="origin")  # type: ignore[arg-type]
+
+
 class ImportError_(ValueError):
     """The original data cannot be imported; the message names the file or object at fault."""
 
@@ -194,12 +201,12 @@ def import_object(
     if not uniq:
         raise ImportError_(f"{pc_dir}: no _<r>_<p>_<y>_pc.pcd / _pc.npy files")
     mesh_path = find_mesh(obj, folder, meshes_dir)
-    from scdata.mesh import LoadOptions, MeshError, load_mesh
+    from scdata.mesh import MeshError, load_mesh
 
     try:
         loaded = load_mesh(
             mesh_path,
-            LoadOptions(up_axis=config.mesh_up_axis, center=False),  # type: ignore[arg-type]
+            _load_options(config),
         )
     except MeshError as e:
         raise ImportError_(str(e)) from None
@@ -269,7 +276,9 @@ def import_object(
             "n_faces": len(mesh.faces),
             "bounds": np.asarray(mesh.bounds, np.float64),
         },
-        config={"importer": "varley", **asdict(config)},
+        # ``load`` as the renderer records it: the mesh file's own origin is the object frame's
+        # (``center="origin"``), which is what `scdata render --center origin` gives.
+        config={"importer": "varley", **asdict(config), "load": _load_options(config).to_dict()},
         versions=package_versions(),
     )
     return write_shard(out_path, content)

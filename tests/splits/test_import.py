@@ -120,3 +120,35 @@ def test_import_errors(tmp_path: Path) -> None:
     (tmp_path / "empty").mkdir()
     with pytest.raises(ImportError_, match="no <object>/pointclouds"):
         import_varley(tmp_path / "empty", tmp_path / "s")
+
+
+def test_importer_and_renderer_agree_on_the_object_frame(tmp_path: Path) -> None:
+    """The importer keeps the mesh file's origin; `render --center origin` does too, so both
+    make the same solid ground truth; the default bbox centring does not."""
+    from scdata.mesh import LoadOptions
+    from scdata.render.pipeline import ObjectSource, RenderConfig, render_objects
+
+    write_tree(tmp_path / "orig", ["mug"])
+    cfg = VarleyImportConfig(n_surface_points=64, occupancy_resolution=16)
+    (imported,) = import_varley(tmp_path / "orig", tmp_path / "imp", cfg)
+    mesh = tmp_path / "orig" / "ycb" / "mug" / "meshes" / "mug.ply"
+    trimesh.load(mesh).apply_translation([0.02, 0.0, 0.01]).export(mesh)  # origin != box centre
+    (imported,) = import_varley(tmp_path / "orig", tmp_path / "imp2", cfg)
+    src = [ObjectSource("mug", path=str(mesh))]
+    for center in ("origin", "bbox"):
+        rc = RenderConfig(
+            renderer="raycast", views="first:1", occupancy_resolution=16, n_surface_points=64,
+            load=LoadOptions(center=center),  # type: ignore[arg-type]
+        )  # fmt: skip
+        render_objects(src, tmp_path / center, rc, progress=False)
+    with Shard(imported) as a, Shard(tmp_path / "origin" / "mug.h5") as b:
+        assert a.config["load"]["center"] == b.config["load"]["center"] == "origin"
+        assert a.occupancy().spec == b.occupancy().spec
+        np.testing.assert_array_equal(a.occupancy().grid, b.occupancy().grid)
+        origin_spec = b.occupancy().spec
+    with Shard(tmp_path / "bbox" / "mug.h5") as c:
+        assert c.config["load"]["center"] == "bbox"
+        np.testing.assert_allclose(
+            c.object_attrs()["center_offset"], [-0.02, 0.0, -0.01], atol=1e-9
+        )
+        assert c.occupancy().spec.origin != origin_spec.origin
