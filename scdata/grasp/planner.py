@@ -54,7 +54,7 @@ class PlannerConfig:
     voxel_size: float = 0.004
     normal_radius: float = 0.01
     normal_max_nn: int = 30
-    n_samples: int = 200
+    n_samples: int = 128
     n_rotations: int = 8
     gap: float = 0.008
     contact_band: float = 0.003
@@ -181,9 +181,15 @@ def gripper_collides(
 ) -> bool:
     """Whether any point (gripper frame) lies in the gripper's boxes (inflated by ``margin``)
     swept back along -z by ``sweep``."""
-    for _, lo, hi in gripper.boxes(half_opening, sweep):
-        inside = np.all((points_local >= lo - margin) & (points_local <= hi + margin), axis=1)
-        if inside.any():
+    boxes = gripper.boxes(half_opening, sweep)
+    lo_all = np.min([b[1] for b in boxes], axis=0) - margin
+    hi_all = np.max([b[2] for b in boxes], axis=0) + margin
+    # the boxes' common bounding box first: most points of an object lie outside it
+    near = points_local[np.all((points_local >= lo_all) & (points_local <= hi_all), axis=1)]
+    if len(near) == 0:
+        return False
+    for _, lo, hi in boxes:
+        if np.all((near >= lo - margin) & (near <= hi + margin), axis=1).any():
             return True
     return False
 

@@ -126,7 +126,7 @@ class _Task:
     split_path: str
     split_name: str
     start: int
-    count: int
+    indices: tuple[int, ...]
     completions: Any
     config: GraspConfig
     meshes: dict[str, MeshRef]
@@ -260,7 +260,7 @@ def _run_task(task: _Task) -> tuple[int, int]:
     cfg = task.config
     grids = [(cfg.jaccard_convention, "gt_surface"), (cfg.jaccard_convention, "gt_filled")]
     with open_split(task.split_path, grids=grids) as sp:
-        samples = sp.get_chunk(task.start, task.count)
+        samples = [sp[i] for i in task.indices]
     bodies = _Bodies(task)
     rows, trials = [], []
     for s in samples:
@@ -470,11 +470,18 @@ def _completions_info(completions: Any) -> dict[str, Any]:
 
 
 def _fingerprint(
-    split_path: Path, n: int, comp: Mapping[str, Any], cfg: GraspConfig, chunk: int
+    split_path: Path, chosen: Sequence[int], comp: Mapping[str, Any], cfg: GraspConfig, chunk: int
 ) -> str:
     st = split_path.stat()
-    d = {"split": str(split_path.resolve()), "size": st.st_size, "mtime_ns": st.st_mtime_ns, "n": n,
-         "completions": comp, "config": cfg.to_dict(), "chunk_size": chunk}  # fmt: skip
+    d = {
+        "split": str(split_path.resolve()),
+        "size": st.st_size,
+        "mtime_ns": st.st_mtime_ns,
+        "samples": hashlib.sha256(json.dumps(list(chosen)).encode()).hexdigest(),
+        "completions": comp,
+        "config": cfg.to_dict(),
+        "chunk_size": chunk,
+    }
     return hashlib.sha256(json.dumps(_jsonable(d), sort_keys=True).encode()).hexdigest()
 
 
@@ -503,6 +510,7 @@ def grasp_split(
     chunk_size: int = DEFAULT_CHUNK_SIZE,
     n_boot: int = 1000,
     figure: bool = True,
+    indices: Sequence[int] | None = None,
     log: Callable[[str], None] | None = None,
 ) -> GraspRun:
     """Grasp-score every sample of one split (see the module docstring); writes
@@ -510,7 +518,8 @@ def grasp_split(
     ``grasps.png`` into ``out_dir``. ``completions``: a
     :class:`~scdata.metrics.completions.CompletionSource` or a mapping sample id ->
     :class:`~scdata.completion.Completion`. ``meshes``: a folder with the ground-truth meshes of
-    objects that are not built-in. ``cache_dir``: where decompositions are cached."""
+    objects that are not built-in. ``cache_dir``: where decompositions are cached. ``indices``:
+    only these samples of the split (e.g. the bench's seeded subset); default all."""
     from scdata.locking import output_lock
     from scdata.metrics.completions import CompletionSource
     from scdata.splits.reader import open_split
@@ -520,12 +529,20 @@ def grasp_split(
         raise ValueError(f"chunk_size must be >= 1, got {chunk_size}")
     split_path = Path(split)
     with open_split(split_path, grids=None) as sp:
-        split_name, n, ids = sp.split_name, len(sp), sp.sample_ids()
+        split_name, n_all, all_ids = sp.split_name, len(sp), sp.sample_ids()
         hashes = sp.object_mesh_sha256()
         if cfg.jaccard_convention not in sp.conventions:
             raise ValueError(
                 f"{split_path}: no grid convention {cfg.jaccard_convention!r} (has {sp.conventions})"
             )
+    if indices is None:
+        chosen = list(range(n_all))
+    else:
+        chosen = sorted({int(i) for i in indices})
+        if chosen and (chosen[0] < 0 or chosen[-1] >= n_all):
+            raise ValueError(f"{split_path}: sample indices must lie in [0, {n_all})")
+    ids = [all_ids[i] for i in chosen]
+    n = len(ids)
     found, no_mesh = resolve_meshes(hashes, meshes)
     cdir = str(Path(cache_dir or default_cache_dir()).resolve())
     out = Path(out_dir)
@@ -540,7 +557,7 @@ def grasp_split(
         missing = [s for s in ids if s not in comp_ids]
         info = _completions_info(completions)
         partial = out / ".partial" / split_name
-        fp = _fingerprint(split_path, n, info, cfg, chunk_size)
+        fp = _fingerprint(split_path, chosen, info, cfg, chunk_size)
         meta = partial / "meta.json"
         if partial.exists():
             old = json.loads(meta.read_text()).get("fingerprint") if meta.is_file() else None
@@ -567,8 +584,8 @@ def grasp_split(
             comp = completions if isinstance(completions, CompletionSource) else {
                 k: completions[k] for k in ids[s : s + cnt] if k in completions
             }  # fmt: skip
-            tasks.append(_Task(str(split_path.resolve()), split_name, s, cnt, comp, cfg, found, no_mesh, cdir,
-                               str(partial.resolve())))  # fmt: skip
+            tasks.append(_Task(str(split_path.resolve()), split_name, s, tuple(chosen[s : s + cnt]), comp,
+                               cfg, found, no_mesh, cdir, str(partial.resolve())))  # fmt: skip
         bar = None
         if progress:
             from tqdm import tqdm

@@ -1,0 +1,137 @@
+"""``scdata bench --grasp``: grasp success of every benchmarked model's completions, next to
+its Jaccard, from the completions the bench saved (``BenchConfig.save_completions``:
+``<out>/completions/<adapter>/<split>/<object>/<view id>.npy``, camera frame).
+
+Each (adapter, split) is a :func:`scdata.grasp.run.grasp_split` run on the samples the bench
+scored, written to ``<out>/grasp/<adapter>/<split>/``; :func:`grasp_table` is the report's
+table (rows: models; per split: top-1 grasp success with its 95% CI, the top-k success rate,
+and the grasp run's Jaccard), :func:`grasp_figures` the grasp figure of each model on the last
+split.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from scdata.grasp.run import GraspConfig, GraspRun, grasp_split
+from scdata.parallel import ExecutorSpec
+
+
+def completions_dir(out_dir: str | os.PathLike[str], adapter: str, split: str) -> Path:
+    """Where the bench saved ``adapter``'s completions of ``split``."""
+    return Path(out_dir) / "completions" / adapter / split
+
+
+def grasp_bench(
+    result: Any,
+    config: GraspConfig | None = None,
+    executor: ExecutorSpec | None = None,
+    *,
+    meshes: str | os.PathLike[str] | None = None,
+    cache_dir: str | os.PathLike[str] | None = None,
+    progress: bool = True,
+    resume: bool = True,
+    n_boot: int = 1000,
+    log: Callable[[str], None] | None = None,
+) -> dict[tuple[str, str], GraspRun]:
+    """Grasp-score every (adapter, split) of a :class:`scdata.bench.BenchResult` whose
+    completions were saved; returns ``(adapter, split) -> GraspRun``."""
+    from scdata.metrics.completions import open_completions
+    from scdata.splits.reader import open_split
+
+    cfg = config or GraspConfig()
+    out = Path(result.out_dir)
+    runs: dict[tuple[str, str], GraspRun] = {}
+    for run in result.runs:
+        a, s = run.adapter, run.split
+        src = completions_dir(out, a, s)
+        if not src.is_dir():
+            raise ValueError(
+                f"{src}: no saved completions of {a} on {s} (bench --grasp saves them; rerun it)"
+            )
+        with open_split(result.split_paths[s], grids=None) as sp:
+            idx = [sp.index_of(str(r["sample_id"])) for r in run.rows]
+        runs[a, s] = grasp_split(
+            result.split_paths[s],
+            open_completions(src, frame="camera"),
+            out / "grasp" / a / s,
+            cfg,
+            executor,
+            meshes=meshes,
+            cache_dir=cache_dir,
+            progress=progress,
+            resume=resume,
+            label=a,
+            n_boot=n_boot,
+            indices=idx,
+            log=log,
+        )
+    return runs
+
+
+def _cell(d: dict[str, Any] | None, ci: bool = True) -> str:
+    if not d or not d.get("n"):
+        return "n/a"
+    s = f"{d['mean']:.3f}"
+    if ci:
+        s += f" [{d['ci_low']:.3f}, {d['ci_high']:.3f}]"
+    return s
+
+
+def grasp_table(
+    runs: dict[tuple[str, str], GraspRun], adapters: Sequence[str], splits: Sequence[str]
+) -> Any:
+    """The report's grasp table (a :class:`scdata.report.tables.Table`)."""
+    from scdata.report.tables import Table
+
+    any_run = next(iter(runs.values()), None)
+    k = any_run.summary["run"]["config"]["top_k"] if any_run else 0
+    jc = (
+        f"jaccard_surface_{any_run.summary['run']['config']['jaccard_convention']}"
+        if any_run
+        else "jaccard"
+    )
+    header = ["model"]
+    for s in splits:
+        header += [f"{s}: grasp top-1 [95% CI]", f"{s}: top-{k} rate", f"{s}: {jc}"]
+    rows = []
+    for a in adapters:
+        r = [a]
+        for s in splits:
+            gr = runs.get((a, s))
+            e = gr.summary["splits"].get(s) if gr else None
+            r += [
+                _cell(e["top1_success"]) if e else "n/a",
+                _cell(e["topk_success_rate"], ci=False) if e else "n/a",
+                _cell(e[jc], ci=False) if e else "n/a",
+            ]
+        rows.append(r)
+    note = (
+        "Grasp success: antipodal grasps planned on each completion and executed on the "
+        "ground truth in MuJoCo (a 2F-85-sized parallel-jaw gripper; approach, close, release "
+        "under gravity, shake); top-1 = the best-ranked grasp held (mean over samples, "
+        f"percentile-bootstrap 95% CI); top-{k} rate = share of the {k} best grasps that held. "
+        "Per-sample results, outcome shares and correlations with Jaccard and chamfer: "
+        "grasp/<model>/<split>/."
+    )
+    return Table("Grasp success by split", header, rows, note)
+
+
+def grasp_figures(
+    runs: dict[tuple[str, str], GraspRun], adapters: Sequence[str], splits: Sequence[str]
+) -> list[tuple[str, Path]]:
+    """(caption, path) of each model's grasp figure on the last split."""
+    if not splits:
+        return []
+    s = splits[-1]
+    out = []
+    for a in adapters:
+        gr = runs.get((a, s))
+        if gr is not None and "figure" in gr.files:
+            out.append(
+                (f"{s}: grasps of {a} (partial, completion, ground truth)", gr.files["figure"])
+            )
+    return out
