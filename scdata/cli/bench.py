@@ -64,6 +64,16 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--list-adapters", action="store_true",
                    help="list the known adapters and their --adapter-arg keys, and exit")  # fmt: skip
+    p.add_argument("--grasp", action="store_true",
+                   help="also score grasp success (scdata grasp) of every model's completions, next to "
+                   "Jaccard; needs scdata[grasp]; saves the completions under REPORT/completions/")  # fmt: skip
+    p.add_argument(
+        "--grasp-top-k", type=int, default=5, help="grasps executed per sample (default 5)"
+    )
+    p.add_argument("--meshes", default=None,
+                   help="--grasp: ground-truth meshes of objects that are not built-in")  # fmt: skip
+    p.add_argument("--grasp-cache", default=None,
+                   help="--grasp: decomposition cache (default ~/.cache/scdata/coacd)")  # fmt: skip
     add_executor_args(p)
     p.set_defaults(func=run)
 
@@ -81,6 +91,13 @@ def run(args: argparse.Namespace) -> int:
         return die("give SPLITDIR and --out REPORT (or --list-adapters)")
     if not args.adapters:
         return die("give at least one --adapter (e.g. --adapter partial --adapter oracle)")
+    if args.grasp:
+        from scdata.grasp import require
+
+        try:
+            require()
+        except RuntimeError as e:
+            return die(str(e))
     from scdata.bench import AdapterRef, BenchConfig, run_bench
     from scdata.parallel import ExecutorSpec
 
@@ -113,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
             chunk_size=args.chunk_size,
             score=ScoreConfig(conventions=tuple(c.strip() for c in args.conventions.split(","))),
             gallery=args.gallery,
-            save_completions=args.save_completions,
+            save_completions=args.save_completions or args.grasp,
             resume=not args.no_resume,
             progress=not args.no_progress,
         )
@@ -122,12 +139,26 @@ def run(args: argparse.Namespace) -> int:
         with output_lock(out, "bench", say):  # over the runs and the report
             result = run_bench(adapters, args.split_dir, out, cfg, log=say, executor=executor,
                                lock=False)  # fmt: skip
-            files = write_report(result, log=say)
+            extra: dict[str, Any] = {}
+            if args.grasp:
+                from scdata.grasp.bench import grasp_bench, grasp_figures, grasp_table
+                from scdata.grasp.run import GraspConfig
+
+                gruns = grasp_bench(result, GraspConfig(top_k=args.grasp_top_k), executor,
+                                    meshes=args.meshes, cache_dir=args.grasp_cache,
+                                    progress=not args.no_progress, resume=not args.no_resume,
+                                    log=say)  # fmt: skip
+                names, splits = list(result.adapters), list(result.splits)
+                extra = {"extra_tables": [grasp_table(gruns, names, splits)],
+                         "extra_figures": grasp_figures(gruns, names, splits)}  # fmt: skip
+            files = write_report(result, log=say, **extra)
     except OSError as e:  # LockError (another run on --out), unwritable folder, full disk
         return die(e.strerror if e.filename is None and e.strerror else str(e))
     except ValueError as e:
         return die(str(e))
     print(_table(files))
+    if args.grasp:
+        print(_table(files, "**Grasp success"))
     print(f"report: {files['report_html']}")
     return 0
 
@@ -153,8 +184,8 @@ def _list_adapters() -> int:
     return 0
 
 
-def _table(files: dict[str, Any]) -> str:
+def _table(files: dict[str, Any], title: str = "**Completion quality") -> str:
     text = files["report_md"].read_text()
-    start = text.find("**Completion quality")
+    start = text.find(title)
     end = text.find("\n\n", text.find("| ---", start))
     return text[start:end] if start >= 0 else ""

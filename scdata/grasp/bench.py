@@ -35,10 +35,13 @@ def grasp_bench(
     progress: bool = True,
     resume: bool = True,
     n_boot: int = 1000,
+    grid_convention: str = "varley",
     log: Callable[[str], None] | None = None,
 ) -> dict[tuple[str, str], GraspRun]:
     """Grasp-score every (adapter, split) of a :class:`scdata.bench.BenchResult` whose
-    completions were saved; returns ``(adapter, split) -> GraspRun``."""
+    completions were saved; returns ``(adapter, split) -> GraspRun``. ``grid_convention``: the
+    convention of saved 40^3 grid completions (the files do not say; the built-in voxel
+    wrapper's is ``varley``)."""
     from scdata.metrics.completions import open_completions
     from scdata.splits.reader import open_split
 
@@ -56,7 +59,7 @@ def grasp_bench(
             idx = [sp.index_of(str(r["sample_id"])) for r in run.rows]
         runs[a, s] = grasp_split(
             result.split_paths[s],
-            open_completions(src, frame="camera"),
+            open_completions(src, frame="camera", grid_convention=grid_convention),
             out / "grasp" / a / s,
             cfg,
             executor,

@@ -178,8 +178,16 @@ def _figures(
     return figs, viewer
 
 
-def write_report(result: Any, log: Any = None, figures: bool = True) -> dict[str, Path]:
-    """Write the report of a :class:`scdata.bench.BenchResult` into ``result.out_dir``."""
+def write_report(
+    result: Any,
+    log: Any = None,
+    figures: bool = True,
+    extra_tables: Sequence[Table] = (),
+    extra_figures: Sequence[tuple[str, Path]] = (),
+) -> dict[str, Path]:
+    """Write the report of a :class:`scdata.bench.BenchResult` into ``result.out_dir``.
+    ``extra_tables`` follow the paper-style table (e.g. ``bench --grasp``'s grasp table);
+    ``extra_figures`` (caption, PNG path) are added to the figures."""
     from scdata.bench import bench_columns
 
     say = log or (lambda m: None)
@@ -207,7 +215,7 @@ def write_report(result: Any, log: Any = None, figures: bool = True) -> dict[str
     splits = list(result.splits)
     j = primary_jaccard(summaries)
     metrics_seen = [m for m in (rows[0] if rows else {}) if m.startswith("jaccard_")]
-    tables: list[Table] = [paper_table(summaries, splits, j)]
+    tables: list[Table] = [paper_table(summaries, splits, j), *extra_tables]
     for m in metrics_seen:
         if m != j and any(
             (e := s.get("splits", {}).get(sp, {}).get("metrics", {}).get(m)) and e.get("n")
@@ -225,6 +233,7 @@ def write_report(result: Any, log: Any = None, figures: bool = True) -> dict[str
     viewer = ""
     if figures:
         figs, viewer = _figures(result, summaries, out / "figures", say)
+        figs += list(extra_figures)
     n_fail = len(fails)
     intro = _intro(result, n_fail)
     files["report_md"] = atomic_write_text(

@@ -17,33 +17,19 @@ from scdata.cli.main import main
 from scdata.metrics.completions import sample_key
 from scdata.metrics.scoring import read_rows_csv
 from scdata.splits import open_split
+from tests.grasp.conftest import OBJECTS
 
-#: Built-in objects with a side under the 85 mm opening: train, train, validation, holdout.
-OBJECTS = ("soup_can", "cracker_box", "sugar_box", "orange")
 RESULTS = ("samples.csv", "trials.csv", "summary.json", "summary.md", "grasps.png", "missing.txt")
 
 
-@pytest.fixture(scope="module")
-def split_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from scdata.render.pipeline import RenderConfig, builtin_sources, render_objects
-    from scdata.splits import make_splits
-    from scdata.splits.assign import SplitConfig
-
-    tmp = tmp_path_factory.mktemp("grasp_split")
-    cfg = RenderConfig(renderer="raycast", views="every:242", occupancy_resolution=32)
-    render_objects(builtin_sources(list(OBJECTS)), tmp / "shards", cfg, progress=False)
-    lists = tmp / "lists.yaml"
-    lists.write_text(
-        f"train_model_names: [{OBJECTS[0]}, {OBJECTS[1]}]\n"
-        f"valid_model_names: [{OBJECTS[2]}]\nholdout_model_names: [{OBJECTS[3]}]\n"
-    )
-    make_splits(tmp / "shards", tmp / "splits", SplitConfig(train_view_fraction=0.5), lists)
-    return tmp / "splits"
+@pytest.fixture
+def split_dir(grasp_split_dir: Path) -> Path:
+    return grasp_split_dir
 
 
-@pytest.fixture(scope="module")
-def cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return tmp_path_factory.mktemp("coacd")
+@pytest.fixture
+def cache(grasp_cache: Path) -> Path:
+    return grasp_cache
 
 
 def _completions(split_dir: Path, path: Path, drop: str = "", sphere: str = "") -> Path:
