@@ -11,6 +11,7 @@ Target (issue 17): a 120-sample split with top-5 grasps in at most 3 minutes on 
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import sys
 import tempfile
@@ -21,6 +22,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from scdata.bench import select_indices
 from scdata.grasp.decompose import DecompositionConfig, object_body
 from scdata.grasp.groundtruth import load_ground_truth, resolve_meshes
 from scdata.grasp.planner import plan_grasps, planner_rng
@@ -75,7 +77,9 @@ def main() -> None:
             )
         split = splits / f"{args.split}.h5"
         with open_split(split, grids=None) as sp:
-            samples = list(sp)[: args.samples]
+            # the seeded subset `scdata bench --limit N` scores
+            chosen = select_indices(len(sp), args.samples, 0, args.split)
+            samples = [sp[i] for i in chosen]
             hashes = sp.object_mesh_sha256()
         comp = root / "oracle.npz"
         np.savez(comp, **{sample_key(s.sample_id): s.gt_points_camera for s in samples})
@@ -83,29 +87,32 @@ def main() -> None:
         refs, _ = resolve_meshes({o: hashes[o] for o in objects})
         cfg = GraspConfig(top_k=args.top_k)
 
+        print(f"load average at the start: {os.getloadavg()[0]:.1f} (on {os.cpu_count()} CPUs)")
         print(f"\n== CoACD decomposition, cold cache ({len(objects)} objects)")
         print(
             "| object | faces | pieces | mass (kg) | seconds |\n| --- | ---: | ---: | ---: | ---: |"
         )
         cache = root / "cache"
         bodies = {}
-        total = 0.0
+        total = total_cpu = 0.0
         for o in objects:
             mesh = load_ground_truth(refs[o])
-            t = time.perf_counter()
+            t, tc = time.perf_counter(), time.process_time()
             b = object_body(o, mesh, refs[o].sha256, DecompositionConfig(), cache)
-            dt = time.perf_counter() - t
+            dt, dc = time.perf_counter() - t, time.process_time() - tc
             total += dt
+            total_cpu += dc
             bodies[o] = b
-            print(f"| {o} | {len(mesh.faces)} | {len(b.pieces)} | {b.mass:.3f} | {dt:.2f} |")
-        print(
-            f"total {total:.1f} s, mean {total / len(objects):.2f} s per object (cached afterwards)"
-        )
+            print(
+                f"| {o} | {len(mesh.faces)} | {len(b.pieces)} | {b.mass:.3f} | {dt:.2f} | {dc:.2f} |"
+            )
+        print(f"total {total:.1f} s wall / {total_cpu:.1f} s CPU; mean {total / len(objects):.2f} s "
+              "wall per object (cached afterwards)")  # fmt: skip
 
         print("\n== trials per second (one process: plan once, then execute)")
         sims = {o: GraspSimulator(b, cfg.gripper, cfg.sim) for o, b in bodies.items()}
         planned = []
-        t = time.perf_counter()
+        t, tc = time.perf_counter(), time.process_time()
         for s in samples[:30]:
             p = plan_grasps(
                 s.gt_points_camera,
@@ -115,31 +122,33 @@ def main() -> None:
                 rng=planner_rng(0, s.sample_id),
             )
             planned += [(s, g) for g in p.grasps]
-        t_plan = time.perf_counter() - t
-        t = time.perf_counter()
+        t_plan, c_plan = time.perf_counter() - t, time.process_time() - tc
+        t, tc = time.perf_counter(), time.process_time()
         outcomes = [
             sims[s.object_name].run(s.camera_from_object, g.rotation, g.center).outcome
             for s, g in planned
         ]
-        t_sim = time.perf_counter() - t
-        print(
-            f"planning: {30 / t_plan:.2f} samples/s ({t_plan / 30:.3f} s per sample, 16,384-point clouds)"
-        )
-        print(f"simulation: {len(planned) / t_sim:.1f} trials/s ({len(planned)} trials, "
+        t_sim, c_sim = time.perf_counter() - t, time.process_time() - tc
+        print(f"planning: {30 / t_plan:.2f} samples/s wall, {c_plan / 30:.3f} CPU s per sample "
+              "(16,384-point clouds)")  # fmt: skip
+        print(f"simulation: {len(planned) / t_sim:.1f} trials/s wall, "
+              f"{len(planned) / max(c_sim, 1e-9):.1f} trials per CPU second ({len(planned)} trials, "
               f"{outcomes.count('success') / max(1, len(outcomes)):.2f} succeeded)")  # fmt: skip
 
         print(f"\n== whole split: {len(samples)} samples x top-{args.top_k}, decompositions cached")
         times = {}
         for jobs in (1, 2):
-            t = time.perf_counter()
+            t, tc = time.perf_counter(), time.process_time()
             from scdata.metrics.completions import open_completions
 
             grasp_split(split, open_completions(comp), root / f"out{jobs}", cfg, ExecutorSpec(jobs=jobs),
-                        cache_dir=cache, progress=False, figure=False)  # fmt: skip
+                        cache_dir=cache, progress=False, figure=False, indices=chosen)  # fmt: skip
+            cpu = time.process_time() - tc
             times[jobs] = time.perf_counter() - t
-            n_split = len(open_split(split, grids=None))
-            print(f"-j {jobs}: {times[jobs]:.1f} s for {n_split} samples of {args.split} "
-                  f"({len(samples)} with completions), {len(samples) / times[jobs]:.2f} samples/s")  # fmt: skip
+            extra = f", {cpu:.1f} CPU s in this process" if jobs == 1 else ""
+            print(f"-j {jobs}: {times[jobs]:.1f} s wall for {len(samples)} samples of {args.split}, "
+                  f"{len(samples) / times[jobs]:.2f} samples/s{extra}; load average "
+                  f"{os.getloadavg()[0]:.1f}")  # fmt: skip
         same = all((root / "out1" / f).read_bytes() == (root / "out2" / f).read_bytes()
                    for f in ("samples.csv", "trials.csv", "summary.json"))  # fmt: skip
         print(f"-j 2 / -j 1 speed-up: {times[1] / times[2]:.2f}x; results byte-identical: {same}")
