@@ -145,3 +145,19 @@ def test_config_validation() -> None:
     assert math.isclose(
         SimConfig.from_dict(json.loads(json.dumps(SimConfig().to_dict()))).friction, 0.75
     )
+
+
+def test_confidence_guided_ranking_prefers_confident_contacts() -> None:
+    """The completion is sure of the cube's +-y faces only: ranked by confidence, the grasps
+    close along y; the confidence at their contacts is the faces' confidence."""
+    cube = trimesh.creation.box((0.05, 0.05, 0.05))
+    pts = surface(cube, AT_1M)
+    on_y = np.abs(np.abs(pts[:, 1]) - 0.025) < 1e-6
+    conf = np.where(on_y, 0.9, 0.2)
+    plan = plan_grasps(
+        pts, 3, config=PlannerConfig(rank="confidence"), confidence=conf, rng=planner_rng(0, "c")
+    )
+    assert len(plan.grasps) == 3
+    for g in plan.grasps:
+        assert abs(g.rotation[1, 0]) > 0.95  # closing axis along y
+        assert g.confidence == pytest.approx(0.9, abs=0.05)
