@@ -218,11 +218,16 @@ def main() -> int:
             q = torch.tensor((sp - c0) / ext)
 
             def shell(x, q=q):  # type: ignore[no-untyped-def]
-                d = torch.cdist(x, q).min(dim=1).values
+                d = torch.cdist(x, q.to(x.dtype)).min(dim=1).values
                 return 3.0 - (d / 0.02) ** 2
 
             base = SamplerConfig.published_code(
-                n_points=1000, iterations=20, seed=0, fps_points=None, torch_dtype="float64"
+                n_points=1000,
+                iterations=20,
+                seed=0,
+                fps_points=None,
+                torch_dtype="float64",
+                backend="torch",
             )
             start = np.random.default_rng(0).normal(0.0, 1.0, size=(2000, 3))
             pub = published_sampler_counts(torch, shell, start, 20)

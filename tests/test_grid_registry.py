@@ -122,3 +122,17 @@ def test_readme_convention_table_matches_registry() -> None:
     readme = (ROOT / "README.md").read_text()
     for line in conventions_markdown().splitlines()[2:]:
         assert line in readme, f"README's convention table lacks the registry row:\n{line}"
+
+
+def test_split_refuses_unknown_convention_before_reading(tmp_path: Path) -> None:
+    from scdata.splits.writer import make_splits
+
+    with pytest.raises(ValueError, match="unknown grid convention"):
+        make_splits(tmp_path / "no-shards-here", tmp_path / "out", conventions=["varley", "vox"])
+    r = subprocess.run(
+        [sys.executable, "-m", "scdata.cli.main", "split", str(tmp_path / "none"),
+         "--out", str(tmp_path / "o"), "--conventions", "vox"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert r.returncode != 0 and "unknown grid convention" in r.stderr
+    assert "Traceback" not in r.stderr

@@ -91,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
         )
         convs = args.conventions.split(",") if args.conventions else None
         manifest = make_splits(args.shards, args.out, cfg, args.list_file, convs, force=args.force)
-    except (SplitError, ShardError, OSError) as e:  # OSError: LockError, I/O
+    except (SplitError, ShardError, OSError, ValueError) as e:  # OSError: LockError, I/O
         print(f"scdata split: error: {e}", file=sys.stderr)
         return 1
     import json

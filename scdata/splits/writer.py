@@ -48,6 +48,7 @@ import h5py
 import numpy as np
 from numpy.typing import NDArray
 
+from scdata.grids import GridSpec, check_conventions
 from scdata.h5files import h5_writer
 from scdata.locking import LockError
 from scdata.shard import (
@@ -258,14 +259,16 @@ def read_block(
                 g = raw["grids"][conv]
                 for kind in GRID_KINDS:
                     grids[conv, kind] = np.asarray(g[kind][()], np.uint8)[pos]
-                origin[conv] = np.asarray(g["origin"][()], np.float64)[pos]
-                voxel[conv] = np.asarray(g["voxel_size"][()], np.float64)[pos]
-                gattrs[conv] = {
-                    "convention": conv,
-                    "shape": [int(x) for x in g.attrs["shape"]],
-                    "out_of_bounds": str(g.attrs["out_of_bounds"]),
-                    "frame": str(g.attrs.get("frame", "camera")),
-                }
+                # Placements are read and written through GridSpec's columns (the one format).
+                org = np.asarray(g["origin"][()], np.float64)[pos]
+                vox = np.asarray(g["voxel_size"][()], np.float64)[pos]
+                ga = {**dict(g.attrs), "convention": conv}
+                try:
+                    specs = [GridSpec.from_columns(ga, org[i], vox[i]) for i in range(len(pos))]
+                    gattrs[conv], cols = GridSpec.to_columns(specs, conv)
+                except (ValueError, KeyError, TypeError) as e:
+                    raise ShardError(f"{path}: bad grid placement in /grids/{conv} ({e})") from None
+                origin[conv], voxel[conv] = cols["origin"], cols["voxel_size"]
             K = s.intrinsics
             return ObjectBlock(
                 name=plan.name,
@@ -712,6 +715,8 @@ def make_splits(
     from scdata.splits.lists import read_list_file
 
     cfg = config if config is not None else SplitConfig()
+    if conventions is not None:  # an unknown name is an error before any shard is read
+        conventions = check_conventions(conventions, "conventions")
     entries = scan_shards(shards_path)
     lists = read_list_file(list_file, cfg.as_published) if list_file is not None else None
     a = assign([e.info for e in entries], cfg, lists)
