@@ -204,6 +204,13 @@ class GridSpec:
 
     def voxelize(self, points: NDArray[np.floating[Any]]) -> NDArray[np.bool_]:
         """Surface occupancy: a voxel is occupied when at least one point falls in it."""
+        from scdata import kernels
+
+        fast = kernels.voxelize_points(
+            points, self.origin, self.voxel_size, self.shape, self.out_of_bounds
+        )
+        if fast is not None:  # the same arithmetic in one compiled loop
+            return fast
         grid = np.zeros(self.shape, dtype=bool)
         idx = self.indices(points)
         grid[idx[:, 0], idx[:, 1], idx[:, 2]] = True
@@ -280,21 +287,36 @@ class GridSpec:
         (an HDF5 group's ``attrs`` works), one row's ``origin`` (3,) and ``voxel_size``.
         ``None`` where the row is NaN (that view has no grid)."""
         o = np.asarray(origin, dtype=np.float64).reshape(-1)
-        v = float(np.asarray(voxel_size, dtype=np.float64))
         if o.shape != (3,):
             raise ValueError(f"GridSpec.from_columns: origin must have 3 entries, got {o.shape}")
-        if not (np.isfinite(o).all() and np.isfinite(v)):
-            return None
-        return cls.from_dict(
+        return cls.rows_from_columns(attrs, o.reshape(1, 3), np.reshape(voxel_size, 1))[0]
+
+    @classmethod
+    def rows_from_columns(
+        cls, attrs: Mapping[str, Any], origins: Any, voxel_sizes: Any
+    ) -> list[GridSpec | None]:
+        """:meth:`from_columns` for many rows (``origins`` (n, 3), ``voxel_sizes`` (n,)) at
+        once: ``attrs`` are validated once, not per row (a split reader's hot path)."""
+        proto = cls.from_dict(
             {
-                "origin": o,
-                "voxel_size": v,
+                "origin": (0.0, 0.0, 0.0),
+                "voxel_size": 1.0,
                 "shape": [int(x) for x in attrs["shape"]],
                 "convention": str(attrs.get("convention", "custom")),
                 "out_of_bounds": str(attrs.get("out_of_bounds", "drop")),
                 "frame": str(attrs.get("frame", "camera")),
             }
         )
+        o = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
+        v = np.asarray(voxel_sizes, dtype=np.float64).reshape(-1)
+        if len(o) != len(v):
+            raise ValueError(f"GridSpec.rows_from_columns: {len(o)} origins, {len(v)} voxel sizes")
+        good = (np.isfinite(o).all(axis=1) & np.isfinite(v)).tolist()
+        shape, conv, oob, frame = proto.shape, proto.convention, proto.out_of_bounds, proto.frame
+        return [
+            cls((r[0], r[1], r[2]), h, shape, conv, oob, frame) if ok else None
+            for r, h, ok in zip(o.tolist(), v.tolist(), good, strict=True)
+        ]
 
 
 def _oob(name: str) -> OutOfBounds:
@@ -504,8 +526,6 @@ def resample_occupancy(
     makes every per-view filled grid from one voxelization per object: the mesh is never
     re-voxelized per view.
     """
-    from scipy.ndimage import affine_transform
-
     inv = np.linalg.inv(np.asarray(target_from_source, dtype=np.float64))
     R, t = inv[:3, :3], inv[:3, 3]
     s = source.spec
@@ -515,6 +535,13 @@ def resample_occupancy(
     offset = (
         R @ (np.asarray(spec.origin) + 0.5 * spec.voxel_size) + t - np.asarray(s.origin)
     ) / s.voxel_size - 0.5
+    from scdata import kernels
+
+    fast = kernels.resample_nearest(source.grid, matrix, offset, spec.shape)
+    if fast is not None:  # scipy's arithmetic in one compiled loop, ~10x faster
+        return fast
+    from scipy.ndimage import affine_transform
+
     out = affine_transform(
         source.grid.view(np.uint8),
         matrix,

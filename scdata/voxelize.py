@@ -307,6 +307,11 @@ def _floor_corners(
     M = R * (h / s)
     # +1: truncation toward zero then equals floor + 1 for every u > -1 (the only ones kept).
     b = (R @ np.asarray(source.origin) + t - np.asarray(spec.origin)) / s + 1.0
+    from scdata import kernels
+
+    fast = kernels.floor_corners(q, M, b, spec.shape, spec.out_of_bounds)
+    if fast is not None:  # the same arithmetic, one compiled loop over the corners
+        return fast
     n = np.asarray(spec.shape)
     first = 1 if spec.out_of_bounds == "drop_first" else 0
     keep: NDArray[np.bool_] | None = None

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import os
+import zlib
 from collections import OrderedDict
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
@@ -129,6 +130,9 @@ def sample_rng(seed: int, index: int) -> np.random.Generator:
     return np.random.Generator(np.random.Philox(key=key))
 
 
+#: The ground-truth points cache may grow past ``gt_cache`` objects up to this many bytes
+#: (a 16,384-point object is 196 kB: ~340 objects), so memory stays bounded.
+GT_CACHE_BYTES = 64 << 20
 #: Rows per cached block of the small per-sample tables, and blocks kept per table (bounded
 #: memory: at most ~128 x 1024 rows x ~200 bytes = 26 MB, whatever the split's size).
 TABLE_BLOCK = 1024
@@ -179,6 +183,9 @@ class Split:
                 Intrinsics(k[0], k[1], k[2], k[3], int(k[4]), int(k[5]), k[6], k[7]) for k in Ks
             ]
             self._grid_attrs = {c: dict(self._ds(f"grids/{c}").attrs) for c in self.conventions}
+            self._spec_attrs = {
+                c: {**self._grid_attrs[c], "convention": c} for c in self.conventions
+            }
             self._validate()
         except SplitFileError:
             self._f.close()
@@ -214,6 +221,7 @@ class Split:
         self.seed = seed
         self._gt_cache: OrderedDict[int, NDArray[np.float32]] = OrderedDict()
         self._gt_cache_size = max(1, gt_cache)
+        self._gt_cache_bytes = 0
         d = self._ds
         try:
             self._d = {
@@ -233,6 +241,7 @@ class Split:
             self._f.close()
             raise
         self._table_cache: OrderedDict[tuple[str, int], NDArray[Any]] = OrderedDict()
+        self._direct: dict[tuple[str, str], int] = {}
 
     def _need(self, name: str, shape: tuple[int, ...], kinds: str) -> Any:
         """Dataset ``name`` with this shape (-1: any length) and a dtype kind in ``kinds``."""
@@ -299,6 +308,7 @@ class Split:
             nbytes = (int(np.prod(sh)) + 7) // 8
             for k in GRID_KINDS:
                 self._need(f"grids/{c}/{k}", (N, nbytes), "u")
+            GridSpec.rows_from_columns(self._spec_attrs[c], np.zeros((0, 3)), np.zeros(0))
             org = np.asarray(self._need(f"grids/{c}/origin", (N, 3), "f")[()])
             vox = np.asarray(self._need(f"grids/{c}/voxel_size", (N,), "f")[()])
             placed = np.isfinite(org).all(axis=1)
@@ -417,6 +427,36 @@ class Split:
         for a in range(0, self._n, size):
             yield self.get_chunk(a, min(size, self._n - a))
 
+    def _grid_row(self, ck: tuple[str, str], ds: Any, i: int) -> NDArray[np.uint8]:
+        """Row ``i`` of a packed-grid dataset, as a (1, nbytes) array.
+
+        A deflate-only chunked dataset (how scdata writes grids) is read with one direct chunk
+        read and inflated only up to the row (zlib), ~2x faster than h5py's selection
+        machinery for one row; any other layout goes through h5py. The layout is checked once
+        (:meth:`_direct_rows`), not per sample.
+        """
+        rows = self._direct.get(ck)
+        if rows is None:
+            rows = self._direct[ck] = _direct_rows(ds)
+        if rows:
+            a = i - i % rows
+            nb = ds.shape[1]
+            try:
+                mask, blob = ds.id.read_direct_chunk((a, 0))
+            except (KeyError, OSError, RuntimeError, ValueError):
+                mask, blob = -1, b""  # e.g. a chunk never written: let h5py fill it
+            if mask == 0:
+                try:
+                    raw = zlib.decompressobj().decompress(blob, (i - a + 1) * nb)
+                except zlib.error as e:
+                    raise SplitFileError(
+                        f"{self.path}: corrupt split file: /{ds.name.lstrip('/')} chunk at row "
+                        f"{a} does not inflate ({e})"
+                    ) from None
+                if len(raw) == (i - a + 1) * nb:
+                    return np.frombuffer(raw, np.uint8, nb, (i - a) * nb).reshape(1, nb)
+        return np.asarray(ds[i : i + 1])
+
     def _rows(self, key: str, ds: Any, start: int, stop: int) -> NDArray[Any]:
         """``ds[start:stop]`` of a small per-sample table, through a bounded block cache.
 
@@ -454,7 +494,11 @@ class Split:
             off = self._rows("off", d["off"], start, b + 1)
             pts = d["pts"][int(off[0]) : int(off[-1])]
             flags = {fl: self._rows(f"f:{fl}", ds, start, b) for fl, ds in self._flag_ds.items()}
-            grids = {ck: ds[start:b] for ck, ds in self._grid_ds.items()}
+            grids = (
+                {ck: self._grid_row(ck, ds, start) for ck, ds in self._grid_ds.items()}
+                if count == 1
+                else {ck: ds[start:b] for ck, ds in self._grid_ds.items()}
+            )
             org = {c: self._rows(f"o:{c}", ds, start, b) for c, ds in self._org.items()}
             vox = {c: self._rows(f"v:{c}", ds, start, b) for c, ds in self._vox.items()}
         except OSError as e:
@@ -468,19 +512,21 @@ class Split:
                 "partial points or poses"
             )
         base = int(off[0])
+        # placements of every row at once (their attributes were validated at open)
+        rows = {c: GridSpec.rows_from_columns(self._spec_attrs[c], org[c], vox[c]) for c in org}
+        offs = off.tolist()
         for j in range(count):
             m = int(obj[j])
             sid = _s(ids[j])
-            p = pts[int(off[j]) - base : int(off[j + 1]) - base]
+            p = pts[offs[j] - base : offs[j + 1] - base]
             n_partial = len(p)
             if self.n_points is not None:
-                rng = sample_rng(self.seed, start + j)
-                p = fixed_size(p, self.n_points, rng, f"{self.path}: {sid}")
-            specs: dict[str, GridSpec | None] = {}
-            for c in self.conventions:
-                specs[c] = GridSpec.from_columns(
-                    {**self._grid_attrs[c], "convention": c}, org[c][j], vox[c][j]
-                )
+                if n_partial == self.n_points:  # fixed_size draws nothing then
+                    p = np.array(p, copy=True)
+                else:
+                    rng = sample_rng(self.seed, start + j)
+                    p = fixed_size(p, self.n_points, rng, f"{self.path}: {sid}")
+            specs: dict[str, GridSpec | None] = {c: rows[c][j] for c in self.conventions}
             out.append(
                 Sample(
                     index=start + j,
@@ -523,9 +569,27 @@ class Split:
             )
         g.setflags(write=False)
         c[object_index] = g
-        if len(c) > self._gt_cache_size:
-            c.popitem(last=False)
+        self._gt_cache_bytes += g.nbytes
+        # at least gt_cache objects, more while they fit in GT_CACHE_BYTES: random access over
+        # a split's objects then reads each object's ground truth once, memory stays bounded
+        while len(c) > self._gt_cache_size and self._gt_cache_bytes > GT_CACHE_BYTES:
+            self._gt_cache_bytes -= c.popitem(last=False)[1].nbytes
         return g
+
+
+def _direct_rows(ds: Any) -> int:
+    """Rows per chunk when ``ds`` is a 2-D uint8 dataset chunked by whole rows whose only
+    filter is deflate (its chunks are then plain zlib streams of C-order rows), else 0."""
+    try:
+        if ds.ndim != 2 or ds.dtype != np.uint8 or ds.chunks is None:
+            return 0
+        if ds.chunks[1] != ds.shape[1] or ds.compression != "gzip":
+            return 0
+        if ds.id.get_create_plist().get_nfilters() != 1:  # shuffle, fletcher32, ...
+            return 0
+        return int(ds.chunks[0])
+    except (AttributeError, ValueError, RuntimeError):
+        return 0
 
 
 def _s(x: Any) -> str:

@@ -1,0 +1,108 @@
+"""The compiled per-view loops (scdata.kernels) give exactly the numpy / scipy results."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+import pytest
+from scipy.ndimage import affine_transform
+from scipy.spatial.transform import Rotation
+
+from scdata import kernels
+from scdata.grids import GridSpec, Occupancy, resample_occupancy
+from scdata.voxelize import CornerSet, corner_occupancy
+
+pytestmark = pytest.mark.skipif(kernels.backend() != "numba", reason="numba not installed")
+
+
+@pytest.fixture
+def numpy_only(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
+    """Run the numpy code paths (as without numba)."""
+    monkeypatch.setattr(kernels, "_JIT", {})
+    yield
+
+
+def _numpy(fn: Any, *args: Any) -> Any:
+    saved = kernels._JIT
+    kernels._JIT = {}
+    try:
+        return fn(*args)
+    finally:
+        kernels._JIT = saved
+
+
+def _pose(rng: np.random.Generator, shift: float = 0.05) -> Any:
+    T = np.eye(4)
+    T[:3, :3] = Rotation.random(random_state=int(rng.integers(1 << 30))).as_matrix()
+    T[:3, 3] = rng.normal(scale=shift, size=3) + np.array([0.0, 0.0, 0.8])
+    return T
+
+
+def _solid(rng: np.random.Generator, n: int = 48) -> Occupancy:
+    c = (np.arange(n) + 0.5) / n - 0.5
+    x, y, z = np.meshgrid(c, c, c, indexing="ij")
+    a = rng.uniform(0.25, 0.5, 3)
+    g = (x / a[0]) ** 2 + (y / a[1]) ** 2 + (z / a[2]) ** 2 <= 1.0
+    g |= rng.random(g.shape) < 0.02  # stray voxels, some on the grid's faces
+    g[0, :, :] |= rng.random((n, n)) < 0.3  # the solid touches the grid's border
+    spec = GridSpec((-0.05, -0.05, -0.05), 0.1 / n, (n, n, n), "binvox", "drop", "object")
+    return Occupancy(g, spec, "filled", "test")
+
+
+@pytest.mark.parametrize("oob", ["drop", "drop_first", "clip"])
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_voxelize_matches_numpy(oob: str, dtype: Any) -> None:
+    rng = np.random.default_rng(1)
+    p = rng.normal(scale=0.06, size=(5000, 3)).astype(dtype)
+    p[:7] = np.nan
+    p[7, 1] = np.inf
+    p[8] = (0.0, 0.0, 0.0)  # exactly on voxel faces
+    spec = GridSpec((-0.05, -0.05, -0.05), 0.0025, (40, 40, 40), "x", oob)  # type: ignore[arg-type]
+    got = spec.voxelize(p)
+    np.testing.assert_array_equal(got, _numpy(spec.voxelize, p))
+    assert got.any()
+
+
+def test_corner_rule_matches_numpy() -> None:
+    rng = np.random.default_rng(2)
+    for trial in range(6):
+        occ = _solid(rng)
+        cs = CornerSet(occ)
+        T = _pose(rng)
+        pts = (occ.spec.voxel_centers()[occ.grid.ravel()] @ T[:3, :3].T) + T[:3, 3]
+        for oob in ("drop_first", "drop", "clip"):
+            spec = GridSpec.varley(pts) if trial % 2 else GridSpec.hyperpcr(pts)
+            spec = GridSpec(spec.origin, spec.voxel_size, spec.shape, "t", oob)  # type: ignore[arg-type]
+            for src in (cs, occ):  # the thinned corners and every corner
+                got = corner_occupancy(src, T, spec)
+                np.testing.assert_array_equal(got, _numpy(corner_occupancy, src, T, spec))
+            assert got.any()
+
+
+def test_resample_matches_scipy() -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(8):
+        occ = _solid(rng)
+        T = _pose(rng, shift=0.02)
+        pts = (occ.spec.voxel_centers()[occ.grid.ravel()] @ T[:3, :3].T) + T[:3, 3]
+        c = pts.mean(axis=0)
+        spec = GridSpec.hyperpcr(c + (pts - c) * rng.uniform(0.9, 1.3))  # larger grids too
+        got = resample_occupancy(occ, T, spec)
+        np.testing.assert_array_equal(got, _numpy(resample_occupancy, occ, T, spec))
+        assert got.any()
+    # scipy directly, on a grid whose edge voxels are filled (the boundary rule)
+    src = np.ones((4, 4, 4), bool)
+    for c in (-0.5, -1e-12, 0.0, 3.0, 3.0 + 1e-12, 3.4):
+        off = np.array([c, 1.0, 1.0])
+        ref = affine_transform(src.view(np.uint8), np.eye(3), off, output_shape=(1, 1, 1), order=0)
+        got = kernels.resample_nearest(src, np.eye(3), off, (1, 1, 1))
+        assert got is not None and bool(got[0, 0, 0]) == bool(ref[0, 0, 0]), c
+
+
+def test_numpy_fallback_runs(numpy_only: None) -> None:
+    assert kernels.backend() == "numpy"
+    assert kernels.voxelize_points(np.zeros((2, 3)), (0, 0, 0), 1.0, (2, 2, 2), "drop") is None
+    spec = GridSpec((-1.0, -1.0, -1.0), 1.0, (2, 2, 2))
+    assert spec.voxelize(np.zeros((1, 3))).sum() == 1
