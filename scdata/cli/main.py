@@ -32,24 +32,32 @@ VERBS = (
 
 def build_parser() -> argparse.ArgumentParser:
     from scdata import __version__
+    from scdata.cli.help import HelpFormatter, add_verbosity, finish
 
     parser = argparse.ArgumentParser(
         prog="scdata",
         description="Regenerate, score and benchmark robotic 3D shape-completion data.",
+        epilog="`scdata COMMAND --help` shows a command's options, defaults and an example.",
+        formatter_class=HelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"scdata {__version__}")
+    add_verbosity(parser, top=True)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for verb in VERBS:
         importlib.import_module(f"scdata.cli.{verb}").add_parser(sub)
+    finish(parser)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from scdata.cli.logs import from_args
+
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    from_args(args)
     try:
         rc = int(args.func(args) or 0)
         sys.stdout.flush()  # a closed pipe shows here, inside the handler below
