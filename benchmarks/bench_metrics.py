@@ -179,6 +179,12 @@ def main() -> None:
     for cfg in ("1 proc x 1 thr", "1 proc x 2 thr", "2 procs x 1 thr", "per CPU-second"):
         s, o = table[("scdata", cfg)], table[("open3d", cfg)]
         print(f"{cfg:18s} {s:9.1f} {o:9.1f} {s / o:6.2f}x")
+    two = table[("scdata", "2 procs x 1 thr")]
+    ratio2 = two / table[("open3d", "2 procs x 1 thr")]
+    print(
+        f"goals (issue 16): 2 processes {two:.1f} samples/s / 150 = {two / 150:.2f}; "
+        f"scdata / open3d {ratio2:.2f}x / 2.5 = {ratio2 / 2.5:.2f}"
+    )
     best = max(v for (m, c), v in table.items() if m == "scdata" and c != "per CPU-second")
     cpu = table[("scdata", "per CPU-second")]
     print(f"best scdata wall-clock: {best:.1f} samples/s (target >= 110 on 2 cores: "

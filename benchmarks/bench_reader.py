@@ -7,8 +7,8 @@ Writes a split file with the real writer (:func:`scdata.splits.writer.write_spli
 synthetic objects (726 views each, three conventions of sparse 40^3 grids), then, each in a fresh
 process so peak memory is the reader's own: sequential iteration (``iter_chunks``), random
 access (``split[i]``), with all grids (3 conventions x 3 kinds), one convention's 3 grids, and no grids, and peak RSS for the full split and a
-split a tenth the size (flat memory: the two peaks should be close). Targets (2 cores):
-sequential >= 5,000 samples/s, random >= 1,000 samples/s.
+split a tenth the size (flat memory: the two peaks should be close), and the file's size a
+sample. Goals (issue 16, 2 cores, all 9 grids): sequential >= 8,000 samples/s, random >= 1,500.
 """
 
 from __future__ import annotations
@@ -167,7 +167,12 @@ def main() -> None:
                 )
     seq = res["full", "sequential", "all"]["samples_per_s"]
     rnd = res["full", "random", "all"]["samples_per_s"]
-    print(f"sequential / target 5000: {seq / 5000:.2f}; random / target 1000: {rnd / 1000:.2f}")
+    n_full = max(1, round(a.samples / VIEWS)) * VIEWS
+    print(
+        f"split file: {big.stat().st_size / n_full / 1e3:.1f} kB a sample "
+        f"({big.stat().st_size / 1e9:.2f} GB for {n_full} samples)"
+    )
+    print(f"sequential / goal 8000: {seq / 8000:.2f}; random / goal 1500: {rnd / 1500:.2f}")
     ratio = (
         res["full", "random", "all"]["peak_rss_mb"] / res["tenth", "random", "all"]["peak_rss_mb"]
     )

@@ -130,19 +130,39 @@ def main() -> None:
                 rows.append(json.loads(proc.stdout.strip().splitlines()[-1]))
     print(f"\nrender benchmark, {os.cpu_count()} CPUs, views={args.views}\n")
     print(
-        "| backend | mesh | views | bare views/s | job views/s | job/bare | job s | render | backproject | GT object | GT views | write | peak RSS MB | shard MB |"
+        "| backend | mesh | views | bare views/s | job views/s | job/bare | job s | render | "
+        "backproject | GT object | GT views | GT ms/view | write | peak RSS MB | shard MB | "
+        "median dz vs raycast | silhouette diff |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         s = r["split_s"]
         assert isinstance(s, dict)
+        gt_ms = 1e3 * float(s["ground_truth_views_s"]) / float(r["views"])  # type: ignore[arg-type]
         print(
             f"| {r['backend']} | {r['mesh']} | {r['views']} | {r['bare_views_per_s']:.1f} | {r['job_views_per_s']:.1f} | "
             f"{float(r['job_views_per_s']) / float(r['bare_views_per_s']):.2f} | {r['job_s']:.1f} | {s['render_s']} | "
-            f"{s['backproject_s']} | {s['ground_truth_object_s']} | {s['ground_truth_views_s']} | {s['write_s']} | "
+            f"{s['backproject_s']} | {s['ground_truth_object_s']} | {s['ground_truth_views_s']} | {gt_ms:.2f} | {s['write_s']} | "
             f"{r['peak_rss_mb']:.0f} | {r['shard_mb']:.1f} | {r['median_dz_vs_raycast_m']:.1e} | "
             f"{r['silhouette_diff_vs_raycast']:.2%} |"
         )
+    # issue 16's goals, as ratios of this run's figures
+    for r in rows:
+        s = r["split_s"]
+        assert isinstance(s, dict)
+        ratio = float(r["job_views_per_s"]) / float(r["bare_views_per_s"])
+        gt_ms = 1e3 * float(s["ground_truth_views_s"]) / float(r["views"])  # type: ignore[arg-type]
+        print(
+            f"{r['backend']} {r['mesh']}: job/bare {ratio:.2f} (goal >= 0.90: {ratio / 0.9:.2f} of it); "
+            f"ground truth {gt_ms:.2f} ms a view (goal <= 1 ms: {gt_ms:.2f}x the budget)"
+        )
+    print(f"(ground-truth loops: {_kernel_backend()})")
+
+
+def _kernel_backend() -> str:
+    from scdata import kernels
+
+    return kernels.backend()
 
 
 if __name__ == "__main__":

@@ -105,3 +105,30 @@ def test_rendered_shard_same_with_and_without_precompressed_chunks(tmp_path: Pat
     content.compressed = {}
     write_shard(tmp_path / "b.h5", content)
     assert_same_h5(tmp_path / "a.h5", tmp_path / "b.h5")
+
+
+def test_auto_renderer_prefers_egl_on_an_nvidia_gpu(monkeypatch: pytest.MonkeyPatch) -> None:
+    import scdata.render.backends as B
+
+    monkeypatch.setattr(B, "nvidia_gpu_present", lambda: True)
+    assert B.auto_order() == ("egl", "osmesa")
+    monkeypatch.setattr(B, "nvidia_gpu_present", lambda: False)
+    assert B.auto_order() == ("osmesa", "egl")
+    assert isinstance(B.nvidia_gpu_present.__call__(), bool)
+
+
+def test_train_device_resolution(monkeypatch: pytest.MonkeyPatch) -> None:
+    torch = pytest.importorskip("torch")
+    from scdata.adapters.hypernet.train import resolve_device
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert resolve_device("auto") == "cpu" and resolve_device("CPU") == "cpu"
+    with pytest.raises(ValueError, match="CUDA is not available"):
+        resolve_device("cuda")
+    with pytest.raises(ValueError, match="choose auto"):
+        resolve_device("tpu")
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    monkeypatch.setattr(torch.cuda, "device_count", lambda: 1)
+    assert resolve_device("auto") == "cuda" and resolve_device("cuda:0") == "cuda:0"
+    with pytest.raises(ValueError, match="only 1 CUDA"):
+        resolve_device("cuda:3")

@@ -75,7 +75,11 @@ def add_parser(subparsers: Any) -> None:
     )
     p.add_argument("--val-every", type=int, default=1, help="validate every N epochs (default 1)")
     p.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
-    p.add_argument("--device", default="cpu", help="torch device (default cpu)")
+    p.add_argument(
+        "--device",
+        default="auto",
+        help="auto (CUDA when torch sees a GPU, else CPU; default), cpu, cuda or cuda:N",
+    )
     p.add_argument("--resume", action="store_true", help="continue from RUN/last.pt")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_seed(p)
@@ -95,9 +99,11 @@ def run(args: argparse.Namespace) -> int:
         import torch  # noqa: F401
     except ImportError:
         return die("scdata train needs torch: pip install 'scdata[model]'")
-    from scdata.adapters.hypernet.train import QueryConfig, TrainConfig, train
+    from scdata.adapters.hypernet.train import QueryConfig, TrainConfig, resolve_device, train
 
     try:
+        device = resolve_device(args.device)
+        print(f"device: {device} (--device {args.device})", file=sys.stderr)
         cfg = TrainConfig(
             model=args.config,
             epochs=_epochs(args.epochs, args.steps),
@@ -113,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
             ),
             seed=args.seed,
             num_threads=args.threads,
-            device=args.device,
+            device=device,
             val_every=args.val_every,
         )
         from scdata.adapters.hypernet.model import get_config

@@ -195,11 +195,30 @@ class PyrenderRenderer:
             self._renderer = None
 
 
+def nvidia_gpu_present() -> bool:
+    """Whether this machine has an NVIDIA GPU with its driver loaded (whose EGL renders on the
+    GPU): the driver's ``/proc/driver/nvidia/version`` or a ``/dev/nvidiaN`` device."""
+    if os.path.exists("/proc/driver/nvidia/version"):
+        return True
+    try:
+        return any(n.startswith("nvidia") and n[6:].isdigit() for n in os.listdir("/dev"))
+    except OSError:
+        return False
+
+
+def auto_order() -> tuple[str, ...]:
+    """The GL backends ``auto`` tries, in order: ``egl`` first on an NVIDIA GPU (the GPU
+    renders), else ``osmesa`` first (on a CPU, Mesa's OSMesa is the fastest; EGL would run on
+    llvmpipe). ``raycast`` always comes last."""
+    return ("egl", "osmesa") if nvidia_gpu_present() else ("osmesa", "egl")
+
+
 def create_renderer(backend: str, intrinsics: Intrinsics) -> DepthRenderer:
     """Create a renderer. ``backend`` is one of :data:`BACKENDS` or ``"auto"``.
 
-    ``auto`` tries ``osmesa``, then ``egl``, then ``raycast`` (which always works) and keeps the
-    first that renders a test frame; ``renderer.name`` says which was chosen.
+    ``auto`` tries the GL backends in :func:`auto_order` (``egl`` first where an NVIDIA GPU is
+    present, else ``osmesa`` first), then ``raycast`` (which always works), and keeps the first
+    that renders a test frame; ``renderer.name`` says which was chosen.
     """
     if backend == "raycast":
         return RaycastRenderer(intrinsics)
@@ -208,7 +227,7 @@ def create_renderer(backend: str, intrinsics: Intrinsics) -> DepthRenderer:
     if backend != "auto":
         raise ValueError(f"unknown renderer {backend!r}; choose one of auto, {', '.join(BACKENDS)}")
     errors = []
-    for name in ("osmesa", "egl"):
+    for name in auto_order():
         try:
             r = PyrenderRenderer(intrinsics, name)
             r.set_mesh(trimesh.creation.box((0.1, 0.1, 0.1)))

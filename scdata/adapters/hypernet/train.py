@@ -419,6 +419,36 @@ def evaluate_loss(
     return tot / max(n, 1), acc / max(n, 1)
 
 
+def resolve_device(device: str) -> str:
+    """The torch device a run uses: ``"auto"`` -> ``"cuda"`` when torch sees a CUDA GPU, else
+    ``"cpu"``; ``"cpu"``; ``"cuda"`` / ``"cuda:N"`` (a ``ValueError`` saying why when torch has
+    no usable CUDA device). What is chosen is recorded in the run's config."""
+    import torch
+
+    d = str(device).strip().lower()
+    if d == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    if d == "cpu":
+        return "cpu"
+    if d == "cuda" or d.startswith("cuda:"):
+        if not torch.cuda.is_available():
+            why = "a CPU-only torch build" if torch.version.cuda is None else "no CUDA GPU visible"
+            raise ValueError(
+                f"--device {device}: CUDA is not available here ({why}); use auto or cpu"
+            )
+        if ":" in d:
+            try:
+                k = int(d.split(":", 1)[1])
+            except ValueError:
+                raise ValueError(f"--device {device}: expected cuda:N") from None
+            if not 0 <= k < torch.cuda.device_count():
+                raise ValueError(
+                    f"--device {device}: only {torch.cuda.device_count()} CUDA device(s) here"
+                )
+        return d
+    raise ValueError(f"--device {device}: choose auto, cpu, cuda or cuda:N")
+
+
 def train(
     splits_dir: str | os.PathLike[str],
     out_dir: str | os.PathLike[str],
