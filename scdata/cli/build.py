@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from typing import Any
 
 from scdata.cli.common import die
+from scdata.cli.logs import info
 
 
 def add_parser(sub: Any) -> None:
@@ -63,8 +63,7 @@ def run(args: argparse.Namespace) -> int:
         pin_recipe,
     )
 
-    def say(m: str) -> None:
-        print(m, file=sys.stderr)
+    say = info
 
     try:
         if args.list:

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
 
 from scdata.cli.common import die
+from scdata.cli.logs import LOGGER
 
 
 def add_parser(sub: Any) -> None:
@@ -89,5 +89,5 @@ def run(args: argparse.Namespace) -> int:
         return die(str(e).strip("'\""))
     print(summary.text())
     for sid, why in summary.skipped[:20]:
-        print(f"  skipped {sid}: {why}", file=sys.stderr)
+        LOGGER.warning("skipped %s: %s", sid, why)
     return 0

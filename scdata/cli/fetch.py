@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from typing import Any
 
 from scdata.cli.common import die
+from scdata.cli.logs import LOGGER, info
 
 
 def add_parser(sub: Any) -> None:
@@ -50,14 +50,14 @@ def run(args: argparse.Namespace) -> int:
             kind=args.kind,
             base_url=args.base_url,
             progress=not args.no_progress,
-            log=lambda m: print(m, file=sys.stderr),
+            log=info,
         )
     except (FetchError, OSError) as e:  # OSError: LockError, unwritable --out
         return die(str(e))
     failed = [r for r in results if r.status == "failed"]
     for r in results:
         if r.status == "failed":
-            print(f"FAILED {r.object_id} ({r.kind}): {r.error}", file=sys.stderr)
+            LOGGER.error("FAILED %s (%s): %s", r.object_id, r.kind, r.error)
         else:
             print(f"{r.status:8s} {r.object_id}/{r.kind} -> {r.folder}")
     print(f"{len(results) - len(failed)} ok, {len(failed)} failed")

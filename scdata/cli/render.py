@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from typing import Any
 
 from scdata.cli.common import add_executor_args, add_seed, die, executor_from_args
+from scdata.cli.logs import info
 
 
 def add_parser(sub: Any) -> None:
@@ -130,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
             force=args.force,
             executor=executor_from_args(args),
             progress=not args.no_progress,
-            log=lambda m: print(m, file=sys.stderr),
+            log=info,
         )
     except (OSError, ValueError) as e:
         return die(str(e))

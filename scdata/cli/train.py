@@ -7,10 +7,10 @@ docs/HYPERNET.md). Needs torch (``pip install scdata[model]``).
 from __future__ import annotations
 
 import argparse
-import sys
 from typing import Any
 
 from scdata.cli.common import add_seed, die
+from scdata.cli.logs import info
 
 
 def add_parser(subparsers: Any) -> None:
@@ -131,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
             cfg,
             resume=args.resume,
             progress=not args.no_progress,
-            log=lambda m: print(m, file=sys.stderr),
+            log=info,
         )
     except (ValueError, FileNotFoundError) as e:
         return die(str(e))
