@@ -103,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         device = resolve_device(args.device)
-        print(f"device: {device} (--device {args.device})", file=sys.stderr)
+        info(f"device: {device} (--device {args.device})")
         cfg = TrainConfig(
             model=args.config,
             epochs=_epochs(args.epochs, args.steps),
