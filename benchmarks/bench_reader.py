@@ -70,7 +70,7 @@ def blocks(n_objects: int, n_points: int, seed: int = 0) -> Iterator[object]:
         )
 
 
-def synthesise(path: Path, n_samples: int, n_points: int) -> None:
+def synthesise(path: Path, n_samples: int, n_points: int, grid_compression: str = "gzip") -> None:
     from scdata.splits.writer import write_split_file
 
     n_obj = max(1, round(n_samples / VIEWS))
@@ -84,6 +84,7 @@ def synthesise(path: Path, n_samples: int, n_points: int) -> None:
         CONVS,
         ["varley_pass"],
         {},
+        grid_compression,
     )
 
 
@@ -137,11 +138,15 @@ def main() -> None:
         return
     d = Path(a.dir or tempfile.mkdtemp(prefix="scdata_bench_"))
     d.mkdir(parents=True, exist_ok=True)
-    big, small = d / "big.h5", d / "small.h5"
-    for p, n in ((big, a.samples), (small, a.samples // 10)):
+    big, small, raw = d / "big.h5", d / "small.h5", d / "big_nogz.h5"
+    for p, n, gc in (
+        (big, a.samples, "gzip"),
+        (small, a.samples // 10, "gzip"),
+        (raw, a.samples, "none"),
+    ):
         if not p.exists():
             t = time.perf_counter()
-            synthesise(p, n, a.points)
+            synthesise(p, n, a.points, gc)
             print(
                 f"wrote {p.name}: ~{n} samples x {a.points} points, {p.stat().st_size / 1e9:.2f} GB "
                 f"in {time.perf_counter() - t:.0f} s"
@@ -154,10 +159,10 @@ def main() -> None:
 
     print(f"{'split':>7s} {'mode':>10s} {'grids':>6s} {'samples/s':>10s} {'peak RSS MB':>12s}")
     res = {}
-    for path, label in ((big, "full"), (small, "tenth")):
+    for path, label in ((big, "full"), (small, "tenth"), (raw, "nogzip")):
         for mode in ("sequential", "random"):
             for grids in ("all", "varley", "none"):
-                if label == "tenth" and grids != "all":
+                if label != "full" and grids != "all":
                     continue
                 r = child(path, mode, grids)
                 res[label, mode, grids] = r
@@ -173,6 +178,15 @@ def main() -> None:
         f"({big.stat().st_size / 1e9:.2f} GB for {n_full} samples)"
     )
     print(f"sequential / goal 8000: {seq / 8000:.2f}; random / goal 1500: {rnd / 1500:.2f}")
+    seq2 = res["nogzip", "sequential", "all"]["samples_per_s"]
+    rnd2 = res["nogzip", "random", "all"]["samples_per_s"]
+    print(
+        f"grids stored uncompressed (scdata split --grid-compression none): "
+        f"{raw.stat().st_size / n_full / 1e3:.1f} kB a sample "
+        f"({raw.stat().st_size / big.stat().st_size:.2f}x the gzip file); sequential / goal "
+        f"8000: {seq2 / 8000:.2f}; random / goal 1500: {rnd2 / 1500:.2f}; "
+        f"vs gzip in this run: sequential {seq2 / seq:.2f}x, random {rnd2 / rnd:.2f}x"
+    )
     ratio = (
         res["full", "random", "all"]["peak_rss_mb"] / res["tenth", "random", "all"]["peak_rss_mb"]
     )

@@ -27,7 +27,18 @@ import numpy as np
 import trimesh
 
 HERE = Path(__file__).resolve().parent
-YCB = HERE.parent.parent / "shared" / "ycb" / "006_mustard_bottle_textured.obj"
+#: The 16k-face YCB scan: ../shared/ycb next to the checkout (or next to its worktree folder).
+YCB = next(
+    (
+        p
+        for p in (
+            HERE.parent.parent / "shared" / "ycb" / "006_mustard_bottle_textured.obj",
+            HERE.parent.parent.parent / "shared" / "ycb" / "006_mustard_bottle_textured.obj",
+        )
+        if p.exists()
+    ),
+    HERE.parent.parent / "shared" / "ycb" / "006_mustard_bottle_textured.obj",
+)
 
 
 def make_50k_mesh(path: Path) -> Path:
@@ -152,9 +163,11 @@ def main() -> None:
         assert isinstance(s, dict)
         ratio = float(r["job_views_per_s"]) / float(r["bare_views_per_s"])
         gt_ms = 1e3 * float(s["ground_truth_views_s"]) / float(r["views"])  # type: ignore[arg-type]
+        gt_cpu = 1e3 * float(s["ground_truth_views_cpu_s"]) / float(r["views"])  # type: ignore[arg-type]
         print(
             f"{r['backend']} {r['mesh']}: job/bare {ratio:.2f} (goal >= 0.90: {ratio / 0.9:.2f} of it); "
-            f"ground truth {gt_ms:.2f} ms a view (goal <= 1 ms: {gt_ms:.2f}x the budget)"
+            f"ground truth {gt_ms:.2f} ms a view wall, {gt_cpu:.2f} ms CPU "
+            f"(goal <= 1 ms: {gt_cpu:.2f}x the budget in CPU time)"
         )
     print(f"(ground-truth loops: {_kernel_backend()})")
 

@@ -71,6 +71,13 @@ def add_parser(subparsers: Any) -> None:
         action="store_true",
         help="replace files in --out named like split outputs that scdata did not write",
     )
+    p.add_argument(
+        "--grid-compression",
+        choices=["gzip", "none"],
+        default="gzip",
+        help="how split files store the grids: gzip (default, smaller) or none (faster reads, "
+        "larger files; see docs/SPLITS.md)",
+    )
     p.set_defaults(func=run)
 
 
@@ -90,7 +97,15 @@ def run(args: argparse.Namespace) -> int:
             as_published=args.as_published,
         )
         convs = args.conventions.split(",") if args.conventions else None
-        manifest = make_splits(args.shards, args.out, cfg, args.list_file, convs, force=args.force)
+        manifest = make_splits(
+            args.shards,
+            args.out,
+            cfg,
+            args.list_file,
+            convs,
+            force=args.force,
+            grid_compression=args.grid_compression,
+        )
     except (SplitError, ShardError, OSError, ValueError) as e:  # OSError: LockError, I/O
         print(f"scdata split: error: {e}", file=sys.stderr)
         return 1

@@ -58,9 +58,10 @@ from scdata.shard import (
 from scdata.views import ViewSet, view_set_from_spec
 from scdata.voxelize import BINVOX_METHOD
 
-#: Rendered views that may wait for the pipeline's helper thread (a 640 x 480 depth image is
-#: 1.2 MB): enough to hide the object's ground truth behind the first renders.
-PIPELINE_DEPTH = 64
+#: Rendered views that may wait for the pipeline's helper thread, as partial clouds (which
+#: the shard keeps anyway): enough to hide the object's ground truth (a 256^3 solid: seconds)
+#: behind the renders of a protocol object.
+PIPELINE_DEPTH = 1024
 
 
 @dataclass(frozen=True)
@@ -145,6 +146,8 @@ class Timings:
     render_s: float = 0.0
     backproject_s: float = 0.0
     ground_truth_views_s: float = 0.0
+    #: CPU time of the per-view ground truth (its thread's): robust to other jobs on the machine
+    ground_truth_views_cpu_s: float = 0.0
     write_s: float = 0.0
 
     def add(self, other: Timings) -> None:
@@ -348,14 +351,9 @@ def render_object(
         )
         return time.perf_counter() - t0
 
-    def products(i: int, depth: NDArray[np.float32]) -> tuple[float, float]:
-        """Everything made from one view's depth image; fills row ``i`` of the arrays."""
-        t1 = time.perf_counter()
-        if config.noise is not None:
-            depth = apply_depth_noise(depth, K.fx, config.noise, noise_rngs[i])
-        pts = backproject_depth(depth, K)
-        t2 = time.perf_counter()
-        partials[i] = pts
+    def products(i: int, pts: NDArray[np.float32]) -> tuple[float, float]:
+        """Everything made from one view's partial cloud; fills row ``i`` of the arrays."""
+        t2, c2 = time.perf_counter(), time.thread_time()
         rec = view_record(pts, gt_box[0], cfo[i], config.conventions, res)
         for c, vg in rec.grids.items():
             grids[c].set(i, vg.spec, vg.partial_surface, vg.gt_surface, vg.gt_filled)
@@ -364,22 +362,22 @@ def render_object(
         for c, g in grids.items():
             for kind in GRID_KINDS:
                 compressors[f"grids/{c}/{kind}"].append(getattr(g, kind)[i])
-        return t2 - t1, time.perf_counter() - t2
+        return time.perf_counter() - t2, time.thread_time() - c2
 
     def collect(f: Future[tuple[float, float]]) -> None:
-        bp, gv = f.result()
-        t.backproject_s += bp
-        t.ground_truth_views_s += gv
+        wall, cpu = f.result()
+        t.ground_truth_views_s += wall
+        t.ground_truth_views_cpu_s += cpu
         if on_view is not None:
             on_view()
 
     renderer.set_mesh(lm.mesh)
-    # Pipelining: one helper thread computes the object's ground truth, then turns each depth
-    # image into points, grids and compressed shard chunks, in view order, while this thread
-    # goes on rendering (numpy, scipy, Open3D and zlib release the GIL). Up to
-    # PIPELINE_DEPTH views wait for the helper (so the ground truth's time hides behind the
-    # first views' renders; memory stays bounded). Every view writes only its own rows, so
-    # the result does not depend on the timing.
+    # Pipelining: this thread renders and back-projects (cheap: only valid pixels); one helper
+    # thread computes the object's ground truth, then each view's grids and compressed shard
+    # chunks, in view order (numpy, numba, Open3D and zlib release the GIL). Views wait for
+    # the helper as partial clouds (kept for the shard anyway; a depth image is 1.2 MB), so
+    # the object's ground truth hides behind up to PIPELINE_DEPTH renders. Every view writes
+    # only its own rows, so the result does not depend on the timing.
     with ThreadPoolExecutor(max_workers=1) as pool:
         gt_future = pool.submit(ground_truth)
         pending: deque[Future[tuple[float, float]]] = deque()
@@ -388,10 +386,15 @@ def render_object(
             cfo[i] = np.linalg.inv(cam_pose) @ wfo[i]
             t0 = time.perf_counter()
             depth = renderer.render_depth(cfo[i])
-            t.render_s += time.perf_counter() - t0
-            while len(pending) >= PIPELINE_DEPTH:
-                collect(pending.popleft())
-            pending.append(pool.submit(products, i, depth))
+            t1 = time.perf_counter()
+            t.render_s += t1 - t0
+            if config.noise is not None:
+                depth = apply_depth_noise(depth, K.fx, config.noise, noise_rngs[i])
+            partials[i] = pts = backproject_depth(depth, K)
+            t.backproject_s += time.perf_counter() - t1
+            while pending and (len(pending) >= PIPELINE_DEPTH or pending[0].done()):
+                collect(pending.popleft())  # (also keeps the progress bar moving)
+            pending.append(pool.submit(products, i, pts))
         t.ground_truth_object_s = gt_future.result()
         while pending:
             collect(pending.popleft())

@@ -73,6 +73,11 @@ MANIFEST_FORMAT = "scdata-split-manifest"
 #: 32 kB per grid, not a whole block.
 SAMPLE_CHUNK = 1024
 GRID_CHUNK = 4
+#: How a split file stores its packed grids (benchmarks/bench_reader.py, docs/SPLITS.md):
+#: ``gzip`` (the default: level 1 in GRID_CHUNK-row chunks, ~6x smaller) or ``none``
+#: (contiguous: every grid of a sample is one plain read, no inflating: faster reads for a
+#: larger file).
+GRID_COMPRESSIONS = ("gzip", "none")
 POINT_CHUNK = 8192
 _FILTERS: dict[str, dict[str, Any]] = {
     "table": {},
@@ -306,13 +311,20 @@ def write_split_file(
     conventions: Sequence[str],
     flags: Sequence[str],
     attrs: Mapping[str, Any],
+    grid_compression: str = "gzip",
 ) -> str:
     """Write one split file at ``path`` from per-object blocks (not atomic by itself).
+    ``grid_compression``: one of :data:`GRID_COMPRESSIONS`.
 
     ``sizes`` = (samples N, partial points P, gt points S, objects M), known in advance so
     every dataset is created once at its final size. Returns the content hash.
     """
     N, P, S, M = sizes
+    if grid_compression not in GRID_COMPRESSIONS:
+        raise ValueError(
+            f"grid_compression must be one of {', '.join(GRID_COMPRESSIONS)}, "
+            f"got {grid_compression!r}"
+        )
     with h5_writer(path) as w:
         f = w.file
         f.attrs["format"] = SPLIT_FORMAT
@@ -322,6 +334,7 @@ def write_split_file(
         f.attrs["n_objects"] = M
         f.attrs["conventions"] = json.dumps(list(conventions))
         f.attrs["flags"] = json.dumps(list(flags))
+        f.attrs["grid_compression"] = grid_compression
         for k, v in attrs.items():
             f.attrs[k] = v
 
@@ -375,7 +388,11 @@ def write_split_file(
             for conv in conventions:
                 for kind in GRID_KINDS:
                     arr = b.packed_grids[conv, kind]
-                    if (conv, kind) not in d_grid:
+                    if (conv, kind) not in d_grid and grid_compression == "none":
+                        d_grid[conv, kind] = f.create_dataset(  # contiguous: plain row reads
+                            f"grids/{conv}/{kind}", shape=(N, arr.shape[1]), dtype=np.uint8
+                        )
+                    elif (conv, kind) not in d_grid:
                         d_grid[conv, kind] = mk(
                             f"grids/{conv}/{kind}", (N, arr.shape[1]), np.uint8, GRID_CHUNK, "grids"
                         )
@@ -439,6 +456,7 @@ def write_splits(
     file_attrs: Mapping[str, str] | None = None,
     list_meta: Mapping[str, Any] | None = None,
     force: bool = False,
+    grid_compression: str = "gzip",
 ) -> Path:
     """Write the four split files, ``split.json`` / ``split.yaml`` and ``manifest.json`` into
     ``out_dir``; returns the manifest's path. Nothing is renamed into place unless everything
@@ -481,6 +499,7 @@ def write_splits(
                 extra_config=extra_config,
                 file_attrs=file_attrs,
                 list_meta=list_meta,
+                grid_compression=grid_compression,
             )
         except LockError:
             raise
@@ -506,6 +525,7 @@ def _write_splits_locked(
     extra_config: Mapping[str, Any] | None,
     file_attrs: Mapping[str, str] | None = None,
     list_meta: Mapping[str, Any] | None = None,
+    grid_compression: str = "gzip",
 ) -> Path:
     from scdata.splits.defects import to_json as defects_json
     from scdata.splits.lists import assignment_to_json, assignment_to_yaml_dict
@@ -547,6 +567,7 @@ def _write_splits_locked(
                     "defects": defects_json(assignment.defects),
                     **dict(file_attrs or {}),
                 },
+                grid_compression,
             )
             split_meta[split] = {
                 "file": final.name,
@@ -703,8 +724,10 @@ def make_splits(
     conventions: Sequence[str] | None = None,
     file_attrs: Mapping[str, str] | None = None,
     force: bool = False,
+    grid_compression: str = "gzip",
 ) -> Path:
     """Scan shards, assign (from ``config`` and an optional list file) and write the splits.
+    ``grid_compression``: how the grids are stored (:data:`GRID_COMPRESSIONS`).
 
     The one call behind ``scdata split``; returns the manifest path. With
     ``config.as_published`` the list is kept as published and its defects recorded.
@@ -730,4 +753,5 @@ def make_splits(
         file_attrs=file_attrs,
         list_meta=lists.meta if lists is not None else None,
         force=force,
+        grid_compression=grid_compression,
     )

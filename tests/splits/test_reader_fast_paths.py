@@ -6,6 +6,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+import pytest
 
 from scdata.grids import GridSpec
 from scdata.splits import SplitConfig, make_splits, open_split
@@ -47,3 +48,24 @@ def test_rows_from_columns_matches_from_columns() -> None:
     rows = GridSpec.rows_from_columns(attrs, o, v)
     assert rows == [GridSpec.from_columns(attrs, o[i], v[i]) for i in range(3)]
     assert rows[1] is None and rows[2] is not None and rows[2].out_of_bounds == "drop_first"
+
+
+def test_uncompressed_grids_read_the_same(make_shards, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    shards = make_shards(4, (10, 16), folder="shards")
+    cfg = SplitConfig(seed=2, n_val_objects=1)
+    make_splits(shards, tmp_path / "gz", cfg)
+    make_splits(shards, tmp_path / "raw", cfg, grid_compression="none")
+    a, b = tmp_path / "gz" / "train_views.h5", tmp_path / "raw" / "train_views.h5"
+    with h5py.File(b, "r") as f:
+        assert f.attrs["grid_compression"] == "none"
+        assert f["grids/varley/gt_filled"].chunks is None  # contiguous
+    with open_split(a, n_points=32) as sa, open_split(b, n_points=32) as sb:
+        assert len(sa) == len(sb)
+        for i in range(len(sa)):
+            x, y = sa[i], sb[i]
+            assert x.sample_id == y.sample_id and x.grid_specs == y.grid_specs
+            np.testing.assert_array_equal(x.partial_points, y.partial_points)
+            for ck, g in x.packed_grids.items():
+                np.testing.assert_array_equal(g, y.packed_grids[ck])
+    with pytest.raises(ValueError, match="grid_compression"):
+        make_splits(shards, tmp_path / "bad", cfg, grid_compression="lz4")
