@@ -88,20 +88,20 @@ def surface_voxels(mesh: trimesh.Trimesh, spec: GridSpec) -> NDArray[np.bool_]:
     hi = lo + spec.voxel_size * np.asarray(spec.shape, dtype=np.float64)
     # Open3D keeps the voxels whose (closed) box a triangle overlaps, but drops a triangle that
     # lies exactly in a voxel boundary plane (a box mesh's faces on binvox's grid: the min
-    # faces always are). Shifting the grid by a 1e-7 voxel puts such a face in the voxel
-    # floor() gives it, the half-open rule every other index in scdata follows.
+    # faces always are). Shifting the grid down by 1e-7 voxel puts such a face in the voxel
+    # floor() gives it (the half-open rule every other index in scdata follows), and voxels
+    # 4e-7 longer put a face on the grid's far end in the last voxel (binvox keeps the whole
+    # normalised mesh inside the cube) while what lies beyond the end stays outside. Both move
+    # a voxel boundary by at most 4e-7 * n voxels (1e-4 at 256^3): float noise next to
+    # binvox's own float32 OpenGL arithmetic.
     eps = 1e-7 * spec.voxel_size
-    vg = o3d.geometry.VoxelGrid.create_from_triangle_mesh_within_bounds(
-        om, spec.voxel_size, lo - eps, hi + eps
-    )
+    h = spec.voxel_size * (1.0 + 4e-7)
+    vg = o3d.geometry.VoxelGrid.create_from_triangle_mesh_within_bounds(om, h, lo - eps, hi + h)
     voxels = vg.get_voxels()
     if not voxels:
         return out
     idx = np.asarray([v.grid_index for v in voxels], dtype=np.int64).reshape(-1, 3)
-    # Index n comes from faces on the far boundary (binvox keeps them in the last voxel).
-    n = np.asarray(spec.shape)
-    keep = ((idx >= -1) & (idx <= n)).all(axis=1)
-    idx = np.clip(idx[keep], 0, n - 1)
+    idx = idx[((idx >= 0) & (idx < np.asarray(spec.shape))).all(axis=1)]  # clipped to the box
     out[idx[:, 0], idx[:, 1], idx[:, 2]] = True
     return out
 

@@ -69,7 +69,7 @@ def naive_surface_voxels(tris: np.ndarray, lo: np.ndarray, h: float, n: int) -> 
                 continue
             p = v @ ax
             rad = r * np.abs(ax).sum()
-            hit &= ~((p.min(axis=1) > rad + 1e-12 * h) | (p.max(axis=1) < -rad - 1e-12 * h))
+            hit &= ~((p.min(axis=1) > rad) | (p.max(axis=1) < -rad))
         out[tuple(idx[hit].T)] = True
     return out
 
@@ -219,7 +219,7 @@ def main() -> int:
 
             def shell(x, q=q):  # type: ignore[no-untyped-def]
                 d = torch.cdist(x, q.to(x.dtype)).min(dim=1).values
-                return 3.0 - (d / 0.02) ** 2
+                return 3.0 - (d / 0.2) ** 2
 
             base = SamplerConfig.published_code(
                 n_points=1000,
@@ -235,12 +235,15 @@ def main() -> int:
             prob = lambda x, f=shell: torch.sigmoid(f(x))  # noqa: E731
             pr = sample_implicit(prob, sampler_config(ImplicitOutput(prob), base))
             with torch.no_grad():
-                frozen = int((torch.sigmoid(shell(torch.tensor(start))) < 1e-7).sum())
+                l0 = shell(torch.tensor(start))
+                frozen = int((torch.sigmoid(l0) < 1e-7).sum())
+                underflow = int((torch.sigmoid(l0) == 0).sum())
             row.update(
                 sampler_published_kept_total=sum(pub),
                 sampler_logit_counts_equal=lg.kept_per_iteration.tolist() == pub,
                 sampler_probability_counts_equal=pr.kept_per_iteration.tolist() == pub,
                 sampler_start_points_below_g_1e7=frozen,
+                sampler_start_points_g_underflows_float64=underflow,
             )
         rows.append(row)
         print(json.dumps(row), file=sys.stderr)

@@ -40,6 +40,12 @@ def test_exact_surface_voxels_match_a_naive_separating_axis_test() -> None:
     spec = binvox_spec(v.min(0), v.max(0), 12)
     ref = _naive_surface_voxels(sphere, np.asarray(spec.origin), spec.voxel_size, 12)
     np.testing.assert_array_equal(surface_voxels(sphere, spec), ref)
+    # a grid smaller than the mesh: triangles crossing its end are clipped, not folded in
+    part = binvox_spec(v.min(0) + 0.1, v.max(0) - 0.15, 12)
+    ref = _naive_surface_voxels(sphere, np.asarray(part.origin), part.voxel_size, 12)
+    got = surface_voxels(sphere, part)
+    assert ref.sum() > 0
+    np.testing.assert_array_equal(got, ref)
 
 
 def test_hand_computed_mesh_jaccard() -> None:
