@@ -378,10 +378,13 @@ GRID_CONVENTIONS: dict[str, GridConvention] = {
             False,
             "drop_first",
             "anchored to the partial: its box centre at voxel (20, 20, 18), voxel = its extent / 32",
-            "Varley et al. 2017 / Lundell et al. 2019 (USN) grid code: placement, the "
-            "index.min() > 0 / index.max() < 40 mask, binvox 256^3 corner ground truth; "
-            "checked against an independent re-implementation of the published arithmetic "
-            "(tests/test_published_conventions.py, scripts/check_published_conventions.py)",
+            "Varley et al. 2017's data code, also used by Lundell et al. 2019 (USN), as "
+            "PROTOCOL.md section 3 describes it: the placement, the mask index.min() > 0 and "
+            "index.max() < 40, gt_filled from the corners of binvox's default 256^3 solid "
+            "(rebuilt without the binvox binary: scdata.voxelize). Verified against an "
+            "independent re-implementation of that arithmetic on hand-built cases "
+            "(tests/test_published_conventions.py) and on the six YCB scans "
+            "(scripts/check_published_conventions.py: identical grids on every view checked)",
             "corner",
         ),
         GridConvention(
@@ -390,9 +393,10 @@ GRID_CONVENTIONS: dict[str, GridConvention] = {
             True,
             "clip",
             "the ground truth's box centre, voxel = gt extent / 40 (0.025 normalised), clipped",
-            "Rosasco et al. (hyperpcr) evaluation code: normalisation by the ground truth's box, "
-            "floor((p + 0.5) / 0.025) clipped to [0, 39]; checked against an independent "
-            "re-implementation (tests/test_grids.py)",
+            "Rosasco et al.'s (hyperpcr) evaluation as PROTOCOL.md section 3 describes it: the "
+            "ground truth's box normalisation, floor((p + 0.5) / 0.025) clipped to [0, 39], "
+            "surface occupancy; verified against that formula (tests/test_grids.py). Its "
+            "gt_filled is scdata's (no filled target was published)",
         ),
         GridConvention(
             "hyperpcr_partial",
