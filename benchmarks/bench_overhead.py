@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from scdata.adapters.base import InputSpec, ModelInput, PointsOutput
-from scdata.bench import BenchConfig, run_bench
 from scdata.render.pipeline import RenderConfig, builtin_sources, render_objects
+from scdata.runs.bench import BenchConfig, run_bench
 from scdata.splits.assign import SplitConfig
 from scdata.splits.writer import make_splits
 

@@ -38,8 +38,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import expit
 
-from scdata.adapters.fps import farthest_point_sample
 from scdata.adapters.sampling import SamplerConfig, SampleResult, initial_points, sample_implicit
+from scdata.fps import farthest_point_sample
 
 K, W, R = 40.0, 0.08, 0.4
 

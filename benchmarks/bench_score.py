@@ -24,9 +24,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from scdata.metrics.completions import open_completions
-from scdata.metrics.scoring import ScoreConfig, score_split
+from scdata.metrics.schema import ScoreConfig
 from scdata.parallel import ExecutorSpec
+from scdata.runs.completions import open_completions
+from scdata.runs.score import score_split
 from scdata.shard import write_shard
 from scdata.splits import SplitConfig, make_splits, open_split
 from tests.splits.conftest import make_content

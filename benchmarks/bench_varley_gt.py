@@ -22,9 +22,9 @@ def main() -> int:
 
     from scdata.camera import transform_points
     from scdata.grids import GridSpec
+    from scdata.groundtruth import sample_surface
     from scdata.mesh import from_trimesh, load_mesh
     from scdata.objects import get_builtin
-    from scdata.render.groundtruth import sample_surface
     from scdata.views import protocol_views
     from scdata.voxelize import CornerSet, binvox_solid, corner_occupancy
 

@@ -125,7 +125,7 @@ class _Sink:
         self.npz = NpzWriter(out / f"{kind}.npz") if fmt == "npz" else None
 
     def put(self, sample_id: str, pts: NDArray[Any], conf: NDArray[Any] | None) -> None:
-        from scdata.metrics.completions import sample_key
+        from scdata.runs.completions import sample_key
 
         if self.npz is not None:
             key = sample_key(sample_id)
@@ -221,7 +221,7 @@ def completion_cloud(
     sample's grid placement); a mesh its surface samples. Without ``sample`` (no split given)
     only camera-frame points and meshes can be placed."""
     from scdata.completion import CompletionError
-    from scdata.metrics.completions import grid_spec_of, to_camera_points
+    from scdata.metrics.convert import grid_spec_of, to_camera_points
 
     if sample is None:
         if completion.frame != "camera":
@@ -260,7 +260,7 @@ def export_completions(
     progress: bool = True,
     log: Callable[[str], None] | None = None,
 ) -> ExportSummary:
-    """Completions (a :class:`~scdata.metrics.completions.CompletionSource`) as ``fmt`` under
+    """Completions (a :class:`~scdata.runs.completions.CompletionSource`) as ``fmt`` under
     ``out_dir/completion`` (or ``completion.npz``), camera frame, with confidence as colour and
     scalar field. ``split_path`` places grids and non-camera frames; a completion that cannot be
     read or placed is skipped with its reason (``log`` is told), never silently."""

@@ -30,8 +30,8 @@ A shard holds everything scdata knows about one object rendered at one view set:
     /grids/<convention>/origin (V, 3) float64, voxel_size (V,) float64
            attrs: convention, shape, out_of_bounds, frame="camera"
 
-A shard is written to ``<name>.h5.tmp-<pid>`` and renamed into place only when complete, so a
-file with the final name is complete; ``complete=1`` is checked as well on reading.
+A shard is written to a temporary (:func:`scdata.jobs.atomic_path`) and renamed into place only
+when complete, so a file with the final name is complete; ``complete=1`` is checked as well on reading.
 """
 
 from __future__ import annotations
@@ -279,12 +279,12 @@ def _create_rows_dataset(
 
 def write_shard(path: str | os.PathLike[str], c: ShardContent) -> Path:
     """Write a shard atomically: a temporary file in the same folder, fsync, rename."""
+    from scdata.jobs import atomic_path
+
     final = Path(path)
-    final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = final.with_name(f"{final.name}.tmp-{os.getpid()}")
     V = len(c.view_ids)
-    try:
-        with h5_writer(tmp) as w:
+    with atomic_path(final) as tmp:  # fsync + rename (scdata.jobs)
+        with h5_writer(tmp) as w:  # closes, fsyncs, names the path on a full disk
             f = w.file
             f.attrs["format"] = SHARD_FORMAT
             f.attrs["schema_version"] = SCHEMA_VERSION
@@ -386,11 +386,6 @@ def write_shard(path: str | os.PathLike[str], c: ShardContent) -> Path:
                 for k, col in columns.items():
                     g.create_dataset(k, data=col)
             f.attrs["complete"] = 1
-        os.replace(tmp, final)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
     return final
 
 

@@ -820,7 +820,7 @@ def _split_variant(edit: Callable[[h5py.File], None]) -> Builder:
     return b
 
 
-# -- completion files (scdata/metrics/completions.py) -----------------------------------------
+# -- completion files (scdata/runs/completions.py) --------------------------------------------
 COMPLETIONS: list[Bad] = [
     Bad(
         "completion_npy_pickled",
@@ -1081,7 +1081,7 @@ def test_bad_split_file(tmp_path: Path, bad: Bad, good: dict[str, Path]) -> None
 
 @pytest.mark.parametrize("bad", COMPLETIONS, ids=ids(COMPLETIONS))
 def test_bad_completion_file(tmp_path: Path, bad: Bad) -> None:
-    completions = pytest.importorskip("scdata.metrics.completions")
+    completions = pytest.importorskip("scdata.runs.completions")
     p = bad.build(tmp_path)
     with pytest.raises(completions.CompletionError) as ei:
         if p.suffix == ".npy":

@@ -178,7 +178,7 @@ def test_score_runs_its_chunks_on_the_workers(
 
 
 def _worker_adapters() -> list[str]:
-    import scdata.bench as B
+    import scdata.runs.bench as B
 
     return sorted(key[0] for key in B._WORKER_ADAPTERS)
 
@@ -188,9 +188,9 @@ def test_bench_builds_adapters_on_the_workers(
 ) -> None:
     from distributed import Client, get_task_stream
 
-    import scdata.bench as B
-    from scdata.bench import AdapterRef, BenchConfig, run_bench
+    import scdata.runs.bench as B
     from scdata.report.html import write_report
+    from scdata.runs.bench import AdapterRef, BenchConfig, run_bench
     from tests.test_faults_score_bench import BENCH_SPLITS, assert_same_bench_reports
 
     data, _, ref = sb
@@ -217,7 +217,7 @@ def test_bench_refuses_adapter_objects_on_dask(
     tmp_path: Path, sb: tuple[tuple[Path, Path], Path, Path]
 ) -> None:
     from scdata.adapters.registry import load_adapter
-    from scdata.bench import BenchConfig, run_bench
+    from scdata.runs.bench import BenchConfig, run_bench
 
     data, _, _ = sb
     with pytest.raises(ValueError, match=r"adapter 'partial': an adapter object .*AdapterRef"):
@@ -232,20 +232,20 @@ def _install_chunk_killer(marker: str) -> str:
     import pathlib
     import signal
 
-    real_write = pathlib.Path.write_text
+    real_write = pathlib.Path.write_bytes  # scdata.jobs.atomic_write writes through it
 
-    def write(self: Any, data: str, *a: Any, **k: Any) -> Any:
+    def write(self: Any, data: bytes) -> Any:
         if self.name.startswith(".chunk_") and ".csv.tmp-" in self.name:
             try:
                 fd = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
             except FileExistsError:
-                return real_write(self, data, *a, **k)
+                return real_write(self, data)
             os.close(fd)
-            real_write(self, data[: len(data) // 2], *a, **k)
+            real_write(self, data[: len(data) // 2])
             os.kill(os.getpid(), signal.SIGKILL)
-        return real_write(self, data, *a, **k)
+        return real_write(self, data)
 
-    pathlib.Path.write_text = write  # type: ignore[method-assign]
+    pathlib.Path.write_bytes = write  # type: ignore[method-assign]
     return f"patched {os.getpid()}"
 
 

@@ -34,11 +34,12 @@ import numpy as np
 import pytest
 
 import tests.test_faults as tf
-from scdata.bench import AdapterRef, BenchConfig, run_bench
 from scdata.cli.main import main
 from scdata.locking import LOCK_NAME, LockError, output_lock
-from scdata.metrics.completions import open_completions, sample_key
-from scdata.metrics.scoring import ScoreConfig, score_split
+from scdata.metrics.schema import ScoreConfig
+from scdata.runs.bench import AdapterRef, BenchConfig, run_bench
+from scdata.runs.completions import open_completions, sample_key
+from scdata.runs.score import score_split
 from scdata.splits import open_split
 from tests.metrics.test_scoring import build_splits
 from tests.test_faults import ROOT
@@ -134,9 +135,19 @@ def strip_timing(x: Any) -> Any:
     return x
 
 
+def without_run_record(path: Path) -> Any:
+    """A score file without what records the run itself (its date and command line)."""
+    if path.suffix == ".json":
+        d = json.loads(path.read_text())
+        for k in ("date_utc", "command"):
+            d.get("provenance", {}).pop(k, None)
+        return d
+    return path.read_bytes()
+
+
 def assert_same_score_dirs(ref: Path, out: Path) -> None:
     for name in SCORE_FILES:
-        assert (out / name).read_bytes() == (ref / name).read_bytes(), name
+        assert without_run_record(out / name) == without_run_record(ref / name), name
 
 
 def assert_same_bench_reports(ref: Path, out: Path) -> None:
@@ -171,14 +182,14 @@ def hit():
     return count["k"] - 1 == n
 if point == "chunk":
     if args["argv"][0] == "score":
-        import scdata.metrics.scoring as M
+        import scdata.runs.score as M
         real_chunk = M._run_chunk
         def chunk(task):
             if hit(): die()
             return real_chunk(task)
         M._run_chunk = chunk
     else:
-        import scdata.bench as B
+        import scdata.runs.bench as B
         real_run = B.run_chunk
         def run(*a, **k):
             if hit(): die()
@@ -198,6 +209,13 @@ elif point == "write":
             die()
         return real_write(self, data, *a, **k)
     pathlib.Path.write_text = write
+    real_write_bytes = pathlib.Path.write_bytes
+    def write_bytes(self, data):
+        if ".tmp-" in self.name and match in self.name and hit():
+            real_write_bytes(self, data[: len(data) // 2])
+            die()
+        return real_write_bytes(self, data)
+    pathlib.Path.write_bytes = write_bytes
 else:
     sys.exit(f"unknown point {point}")
 import warnings

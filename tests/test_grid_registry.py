@@ -57,7 +57,7 @@ def test_unknown_convention_is_an_error_naming_the_known() -> None:
 
 
 def test_library_configs_refuse_unknown_conventions_before_work() -> None:
-    from scdata.metrics.scoring import ScoreConfig
+    from scdata.metrics.schema import ScoreConfig
     from scdata.render.pipeline import RenderConfig
     from scdata.splits.importers import ImportError_, VarleyImportConfig
 
@@ -67,7 +67,7 @@ def test_library_configs_refuse_unknown_conventions_before_work() -> None:
         ScoreConfig(conventions=("nope",))
     with pytest.raises(ImportError_, match="unknown grid convention"):
         VarleyImportConfig(conventions=("nope",))
-    from scdata.metrics.completions import open_completions
+    from scdata.runs.completions import open_completions
 
     with pytest.raises(ValueError, match="unknown grid convention"):
         open_completions("does-not-exist.npz", grid_convention="nope")

@@ -11,7 +11,7 @@ import pytest
 import trimesh
 
 from scdata.grids import GridSpec, Occupancy, resample_occupancy
-from scdata.render.groundtruth import ObjectGroundTruth, view_grids
+from scdata.groundtruth import ObjectGroundTruth, view_grids
 from scdata.voxelize import CornerSet, binvox_solid, binvox_spec, corner_occupancy
 
 

@@ -12,13 +12,13 @@ from scdata.adapters.base import (
     Output,
     PointsOutput,
 )
-from scdata.adapters.fps import (
+from scdata.adapters.sampling import SamplerConfig, SampleResult, initial_points, sample_implicit
+from scdata.fps import (
     FPS_METHODS,
     FpsMethod,
     farthest_point_sample,
     farthest_point_sample_points,
 )
-from scdata.adapters.sampling import SamplerConfig, SampleResult, initial_points, sample_implicit
 
 __all__ = [
     "FPS_METHODS",

@@ -45,6 +45,12 @@ BUILTIN_ADAPTERS: dict[str, str] = {
 }
 
 
+def _why(e: BaseException) -> str:
+    if isinstance(e, SystemExit):
+        return f"it called sys.exit({e.code!r})"
+    return f"{type(e).__name__}: {e}"
+
+
 class AdapterLoadError(ValueError):
     """An adapter reference could not be resolved, imported or built."""
 
@@ -132,10 +138,8 @@ def _import_module(modname: str, ref: str) -> Any:
         mod = importlib.util.module_from_spec(spec)
         try:
             spec.loader.exec_module(mod)
-        except Exception as e:
-            raise AdapterLoadError(
-                f"adapter {ref!r}: importing {path} failed: {type(e).__name__}: {e}"
-            ) from e
+        except (Exception, SystemExit) as e:  # an adapter's sys.exit() is its failure
+            raise AdapterLoadError(f"adapter {ref!r}: importing {path} failed: {_why(e)}") from e
         return mod
     cwd = os.getcwd()
     if cwd not in sys.path and "" not in sys.path:
@@ -147,10 +151,8 @@ def _import_module(modname: str, ref: str) -> Any:
             f"adapter {ref!r}: cannot import module {modname!r} ({e}); "
             "is it installed, or on PYTHONPATH / under the current directory?"
         ) from e
-    except Exception as e:
-        raise AdapterLoadError(
-            f"adapter {ref!r}: importing {modname!r} failed: {type(e).__name__}: {e}"
-        ) from e
+    except (Exception, SystemExit) as e:  # an adapter's sys.exit() is its failure
+        raise AdapterLoadError(f"adapter {ref!r}: importing {modname!r} failed: {_why(e)}") from e
 
 
 def _resolve(ref: str) -> Any:
@@ -174,10 +176,10 @@ def _resolve(ref: str) -> Any:
     if ref in eps:
         try:
             return eps[ref].load()
-        except Exception as e:
+        except (Exception, SystemExit) as e:  # an adapter's sys.exit() is its failure
             raise AdapterLoadError(
                 f"adapter {ref!r}: loading entry point {eps[ref].value!r} "
-                f"(group {ENTRY_POINT_GROUP}) failed: {type(e).__name__}: {e}"
+                f"(group {ENTRY_POINT_GROUP}) failed: {_why(e)}"
             ) from e
     known = ", ".join(sorted(set(BUILTIN_ADAPTERS) | set(eps)))
     raise AdapterLoadError(
@@ -223,10 +225,8 @@ def load_adapter(ref: str, args: Mapping[str, Any] | None = None) -> Adapter:
         built = obj(**kwargs)
     except TypeError as e:
         raise AdapterLoadError(f"adapter {ref!r}: bad arguments {kwargs}: {e}") from e
-    except Exception as e:
-        raise AdapterLoadError(
-            f"adapter {ref!r}: building it failed: {type(e).__name__}: {e}"
-        ) from e
+    except (Exception, SystemExit) as e:  # an adapter's sys.exit() is its failure
+        raise AdapterLoadError(f"adapter {ref!r}: building it failed: {_why(e)}") from e
     return check_adapter(built, ref)
 
 

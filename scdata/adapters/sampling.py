@@ -25,7 +25,7 @@ here, every parameter in :class:`SamplerConfig`:
     gives the code's settings, the default config the paper's.
 
 Both then reduce the kept points to ``fps_points`` (16,384) by farthest point sampling
-(``scdata.adapters.fps``) when more were kept. In both variants a point is kept where it was
+(``scdata.fps``) when more were kept. In both variants a point is kept where it was
 *evaluated*, i.e. before that iteration's step, and the last iteration needs no step (so no
 gradient) -- the result is the same as computing and discarding it.
 
@@ -75,7 +75,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import expit
 
-from scdata.adapters.fps import DEFAULT_BUCKET_HEIGHT, FPS_METHODS, FpsMethod, farthest_point_sample
+from scdata.fps import DEFAULT_BUCKET_HEIGHT, FPS_METHODS, FpsMethod, farthest_point_sample
 
 Variant = Literal["paper", "code"]
 StartDistribution = Literal["gaussian", "uniform"]

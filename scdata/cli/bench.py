@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 from scdata.cli.common import add_executor_args, die, executor_from_args
+from scdata.jobs import to_jsonable
 
 
 class _AdapterArg(argparse.Action):
@@ -74,16 +77,21 @@ def add_parser(sub: Any) -> None:
                    help="--grasp: ground-truth meshes of objects that are not built-in")  # fmt: skip
     p.add_argument("--grasp-cache", default=None,
                    help="--grasp: decomposition cache (default ~/.cache/scdata/coacd)")  # fmt: skip
+    p.add_argument("--batch-timeout", type=float, default=1800.0, metavar="SECONDS",
+                   help="longest one complete() call may take; past it the batch and the "
+                        "adapter's later samples fail (default 1800; 0 = no limit)")  # fmt: skip
+    p.add_argument("--min-ok", type=float, default=0.5, metavar="FRACTION",
+                   help="exit 1 when an adapter has fewer than this fraction of a split's "
+                        "samples ok (default 0.5; none ok is always an error)")  # fmt: skip
+    p.add_argument("--strict", action="store_true", help="exit 1 when any sample is not ok")
+    p.add_argument("--json", action="store_true",
+                   help="print a machine-readable summary on stdout (messages go to stderr)")  # fmt: skip
     add_executor_args(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from scdata.adapters.registry import (
-        AdapterLoadError,
-        load_adapter,
-        parse_adapter_args,
-    )
+    from scdata.adapters.registry import AdapterLoadError, parse_adapter_args
 
     if args.list_adapters:
         return _list_adapters()
@@ -98,30 +106,20 @@ def run(args: argparse.Namespace) -> int:
             require()
         except RuntimeError as e:
             return die(str(e))
-    from scdata.bench import AdapterRef, BenchConfig, run_bench
-    from scdata.parallel import ExecutorSpec
+    from scdata.metrics.schema import ScoreConfig
+    from scdata.runs.bench import (
+        AdapterRef,
+        BenchConfig,
+        bench_json,
+        headline_table,
+        run_bench_report,
+    )
 
     try:
         executor = executor_from_args(args)
-        assert isinstance(executor, ExecutorSpec)
-        specs = [(ref, parse_adapter_args(kv)) for ref, kv in args.adapters]
-        # local: build the models here, as always; on workers: each worker builds its own from
-        # the reference (a bad reference fails the first task, with the same message)
-        adapters: list[Any] = (
-            [AdapterRef.of(ref, kw) for ref, kw in specs]
-            if executor.uses_dask or executor.jobs > 1
-            else [load_adapter(ref, kw) for ref, kw in specs]
-        )
-    except (AdapterLoadError, ValueError) as e:
-        return die(str(e))
-    from scdata.locking import output_lock
-    from scdata.metrics.scoring import ScoreConfig
-    from scdata.report.html import write_report
-
-    def say(m: str) -> None:
-        print(m, file=sys.stderr)
-
-    try:
+        # by reference: built here (one process) or by each worker; the reference and its
+        # arguments enter the fingerprint of the results
+        adapters = [AdapterRef.of(ref, parse_adapter_args(kv)) for ref, kv in args.adapters]
         cfg = BenchConfig(
             splits=tuple(s.strip() for s in args.splits.split(",") if s.strip()),
             limit=args.limit,
@@ -133,34 +131,34 @@ def run(args: argparse.Namespace) -> int:
             save_completions=args.save_completions or args.grasp,
             resume=not args.no_resume,
             progress=not args.no_progress,
+            batch_timeout_s=args.batch_timeout or None,
         )
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        with output_lock(out, "bench", say):  # over the runs and the report
-            result = run_bench(adapters, args.split_dir, out, cfg, log=say, executor=executor,
-                               lock=False)  # fmt: skip
-            extra: dict[str, Any] = {}
-            if args.grasp:
-                from scdata.grasp.bench import grasp_bench, grasp_figures, grasp_table
-                from scdata.grasp.run import GraspConfig
+        extras = None
+        if args.grasp:
+            from scdata.runs.bench import grasp_report_extras
 
-                gruns = grasp_bench(result, GraspConfig(top_k=args.grasp_top_k), executor,
-                                    meshes=args.meshes, cache_dir=args.grasp_cache,
-                                    progress=not args.no_progress, resume=not args.no_resume,
-                                    log=say)  # fmt: skip
-                names, splits = list(result.adapters), list(result.splits)
-                extra = {"extra_tables": [grasp_table(gruns, names, splits)],
-                         "extra_figures": grasp_figures(gruns, names, splits)}  # fmt: skip
-            files = write_report(result, log=say, **extra)
+            extras = partial(grasp_report_extras, top_k=args.grasp_top_k, meshes=args.meshes,
+                             cache_dir=args.grasp_cache, executor=executor,
+                             progress=not args.no_progress, resume=not args.no_resume, log=say)  # fmt: skip
+        result, files = run_bench_report(adapters, args.split_dir, Path(args.out), cfg,
+                                         log=say, executor=executor, report_extras=extras)  # fmt: skip
+    except AdapterLoadError as e:
+        return die(str(e))
     except OSError as e:  # LockError (another run on --out), unwritable folder, full disk
         return die(e.strerror if e.filename is None and e.strerror else str(e))
     except ValueError as e:
         return die(str(e))
-    print(_table(files))
-    if args.grasp:
-        print(_table(files, "**Grasp success"))
-    print(f"report: {files['report_html']}")
-    return 0
+    problems = result.problems(args.min_ok, strict=args.strict)
+    if args.json:
+        print(json.dumps(to_jsonable(bench_json(result, files, problems)), indent=2))
+    else:
+        print(files["headline"])
+        if args.grasp:
+            print(headline_table(files["report_md"].read_text(), "**Grasp success"))
+        print(f"report: {files['report_html']}")
+    for pr in problems:
+        print(f"scdata: error: {pr}", file=sys.stderr)
+    return 1 if problems else 0
 
 
 def _list_adapters() -> int:
@@ -184,8 +182,5 @@ def _list_adapters() -> int:
     return 0
 
 
-def _table(files: dict[str, Any], title: str = "**Completion quality") -> str:
-    text = files["report_md"].read_text()
-    start = text.find(title)
-    end = text.find("\n\n", text.find("| ---", start))
-    return text[start:end] if start >= 0 else ""
+def say(m: str) -> None:
+    print(m, file=sys.stderr)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 from scdata.cli.common import die
@@ -18,8 +19,15 @@ def add_parser(subparsers: Any) -> None:
             "compare.md, compare.json and PNG plots in --out."
         ),
     )
-    p.add_argument("results_a", help="score folder (or scores.csv) of A")
-    p.add_argument("results_b", help="score folder (or scores.csv) of B")
+    p.add_argument("results_a", help="score folder (or scores.csv) of A; a bench scores.csv may "
+                   "hold several adapters (then both A and B may come from it)")  # fmt: skip
+    p.add_argument("results_b", nargs="?", default=None,
+                   help="score folder (or scores.csv) of B (default: RESULTS_A)")  # fmt: skip
+    p.add_argument("--a", dest="name_a", metavar="NAME", default=None,
+                   help="the run of RESULTS_A to use as A: an adapter of a bench scores.csv "
+                        "(needed when the file holds several)")  # fmt: skip
+    p.add_argument("--b", dest="name_b", metavar="NAME", default=None,
+                   help="the run to use as B (from RESULTS_B, else from RESULTS_A)")  # fmt: skip
     p.add_argument(
         "--metric",
         action="append",
@@ -34,7 +42,8 @@ def add_parser(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from scdata.metrics.compare import compare_results
+    from scdata.runs.compare import compare_lines as comparison_lines
+    from scdata.runs.compare import compare_results
 
     try:
         res = compare_results(
@@ -45,14 +54,13 @@ def run(args: argparse.Namespace) -> int:
             n_boot=args.n_boot,
             seed=args.seed,
             plots=not args.no_plots,
+            name_a=args.name_a,
+            name_b=args.name_b,
         )
-    except ValueError as e:
+    except (ValueError, OSError) as e:
         return die(str(e))
-    for m, d in res.comparisons.items():
-        for s, c in d.items():
-            print(
-                f"{m:28s} {s:15s} n={c.n:6d}  A-B {c.mean_diff:+.5g} "
-                f"[{c.ci_low:+.5g}, {c.ci_high:+.5g}]  p={c.wilcoxon_p:.3g}"
-            )
-    print(f"wrote {res.files['md']}")
+    print(f"A = {res.label_a}, B = {res.label_b}; differences A - B")
+    for line in comparison_lines(res):
+        print(line)
+    print(f"wrote {res.files['md']}", file=sys.stderr)
     return 0

@@ -16,16 +16,11 @@ on new views and objects (docs/HYPERNET.md has the measured table).
 from __future__ import annotations
 
 import argparse
-import sys
-import time
 from pathlib import Path
 from typing import Any
 
 from scdata.cli.common import die
-
-DEMO_ADAPTERS = ("partial", "oracle", "mirror", "extrude", "voxel-fill")
-DEFAULT_VIEWS = "every:12"
-DEFAULT_LIMIT = 120
+from scdata.runs.demo import DEFAULT_LIMIT, DEFAULT_VIEWS, run_demo
 
 
 def add_parser(sub: Any) -> None:
@@ -50,109 +45,19 @@ def add_parser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    return run_demo(
-        Path(args.out),
-        views=args.views,
-        limit=args.limit or None,
-        renderer=args.renderer,
-        seed=args.seed,
-        progress=not args.no_progress,
-        hypernet_steps=args.hypernet_steps,
-    )
-
-
-def run_demo(
-    out: Path,
-    views: str = DEFAULT_VIEWS,
-    limit: int | None = DEFAULT_LIMIT,
-    renderer: str = "auto",
-    seed: int = 0,
-    progress: bool = True,
-    objects: list[str] | None = None,
-    adapters: tuple[str, ...] = DEMO_ADAPTERS,
-    split_config: Any = None,
-    hypernet_steps: int = 0,
-) -> int:
-    """The demo as a function (``objects``: a subset of the built-in names; ``split_config``: a
-    :class:`scdata.splits.SplitConfig`, default ``SplitConfig(seed=seed)``; ``hypernet_steps``:
-    see the module docstring). Returns the exit code."""
-    from scdata.adapters.registry import load_adapter
-    from scdata.bench import BenchConfig, run_bench
-    from scdata.render.pipeline import RenderConfig, builtin_sources, render_objects
-    from scdata.report.html import write_report
-    from scdata.splits.assign import SplitConfig, SplitError
-    from scdata.splits.writer import make_splits
-
-    def say(m: str) -> None:
-        print(m, file=sys.stderr)
-
-    if hypernet_steps > 0:
-        try:  # before rendering: say at once, not minutes later, that torch is missing
-            import torch  # noqa: F401
-        except ImportError:
-            return die("scdata demo --hypernet-steps needs torch: pip install 'scdata[model]'")
-    t0 = time.perf_counter()
-    shards, splits, report = out / "shards", out / "splits", out / "report"
     try:
-        sources = builtin_sources(objects)
-        say(f"[1/3] rendering {len(sources)} built-in objects at views {views!r} into {shards}")
-        summary = render_objects(sources, shards, RenderConfig(renderer=renderer, views=views,
-                                 seed=seed), progress=progress, log=say)  # fmt: skip
-        say(summary.text())
-        if summary.failed:
-            return die(f"{len(summary.failed)} object(s) failed to render", 1)
-        say(f"[2/3] splitting into {splits}")
-        make_splits(shards, splits, split_config or SplitConfig(seed=seed))
-        models = [load_adapter(a) for a in adapters]
-        if hypernet_steps > 0:
-            models.append(_train_hypernet(splits, out / "hypernet", hypernet_steps, seed,
-                                          progress, say))  # fmt: skip
-        say(
-            f"[3/3] benchmarking {', '.join(m.name for m in models)}"
-            + (f" on a seeded subset of {limit} samples per split" if limit else "")
+        res = run_demo(
+            Path(args.out),
+            views=args.views,
+            limit=args.limit or None,
+            renderer=args.renderer,
+            seed=args.seed,
+            progress=not args.no_progress,
+            hypernet_steps=args.hypernet_steps,
         )
-        cfg = BenchConfig(limit=limit, seed=seed, progress=progress)
-        result = run_bench(models, splits, report, cfg, log=say)
-        files = write_report(result, log=say)
-    except (OSError, ValueError, SplitError) as e:
+    except (OSError, ValueError) as e:
         return die(str(e), 1)
-    from scdata.cli.bench import _table
-
-    print(_table(files))
-    print(f"\ndemo done in {time.perf_counter() - t0:.0f} s; report: {files['report_html']}")
-    print(f"(also {files['report_md']}; scores in {files['scores']})")
+    print(res.headline)
+    print(f"\ndemo done in {res.seconds:.0f} s; report: {res.files['report_html']}")
+    print(f"(also {res.files['report_md']}; scores in {res.files['scores']})")
     return 0
-
-
-def _train_hypernet(
-    splits: Path, run_dir: Path, steps: int, seed: int, progress: bool, say: Any
-) -> Any:
-    """Train (or resume) the tiny hypernetwork with the CPU recipe; its adapter on last.pt.
-
-    last.pt, the fixed-length run, not best.pt: on the demo data the validation BCE picks an
-    early, blurry checkpoint (step 430-1505 of 3000) whose occupancy stays below the seed's
-    0.85 on some samples, while the final one scores higher on every split (docs/HYPERNET.md).
-    Neither choice looks at a test split."""
-    from dataclasses import replace
-
-    from scdata.adapters.hypernet.adapter import HypernetAdapter
-    from scdata.adapters.hypernet.train import TrainConfig, cpu_recipe, load_checkpoint, train
-
-    cfg = cpu_recipe(steps, batch_size=8, seed=seed, val_every=5, val_max_samples=64)
-    last = run_dir / "last.pt"
-    done = False
-    if last.is_file():
-        ck = load_checkpoint(last)
-        old = TrainConfig.from_dict(ck["train_config"])
-        if replace(old, epochs=cfg.epochs, max_steps=cfg.max_steps) != cfg:
-            raise ValueError(
-                f"{run_dir}: holds a hypernet run with another training config "
-                "(made by another scdata version?); remove it or use another --out"
-            )
-        done = int(ck["step"]) >= steps
-    if done:
-        say(f"[2b] hypernet: {last} already has {steps} steps; reusing it")
-    else:
-        say(f"[2b] training the tiny hypernetwork for {steps} steps into {run_dir}")
-        train(splits, run_dir, cfg, resume=last.is_file(), progress=progress, log=say)
-    return HypernetAdapter(last, sampler="code", n_points=20_000)

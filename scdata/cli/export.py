@@ -78,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
             summary = export_split(src, args.out, args.format, kinds, samples, args.limit,
                                    progress=not args.no_progress)  # fmt: skip
         else:
-            from scdata.metrics.completions import open_completions
+            from scdata.runs.completions import open_completions
 
             comps = open_completions(src, frame=args.frame, normalization=args.normalization,
                                      grid_convention=args.grid_convention)  # fmt: skip

@@ -92,9 +92,9 @@ def run(args: argparse.Namespace) -> int:
         return die(str(e))
     from dataclasses import replace
 
-    from scdata.cli.score import _split_files
     from scdata.grasp.run import GraspConfig, grasp_split
-    from scdata.metrics.completions import open_completions
+    from scdata.runs.completions import open_completions
+    from scdata.runs.score import split_files as _split_files
 
     try:
         base = GraspConfig()

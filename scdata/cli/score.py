@@ -4,12 +4,14 @@ of splits): scores.csv, summary.json / summary.md, missing.txt, unknown.txt, plo
 from __future__ import annotations
 
 import argparse
+import json
 import sys
-import warnings
 from pathlib import Path
 from typing import Any
 
 from scdata.cli.common import add_executor_args, die, executor_from_args
+from scdata.jobs import to_jsonable
+from scdata.runs.files import headline_lines, score_json
 
 
 def add_parser(subparsers: Any) -> None:
@@ -20,7 +22,7 @@ def add_parser(subparsers: Any) -> None:
         help="score completions against a split: per-sample CSV, summary with CIs, plots",
         description=(
             "Score completions (an .h5 / .npz file or a directory of per-sample .npy/.ply/.pcd/.obj "
-            "files; layouts in scdata.metrics.completions) against SPLIT (a split file, or a "
+            "files; layouts in scdata.runs.completions) against SPLIT (a split file, or a "
             "split folder: every split file in it). Metrics in metres (camera frame), no x1000."
         ),
     )
@@ -71,33 +73,19 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--no-resume", action="store_true", help="ignore partial results in --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--strict", action="store_true",
+                   help="exit 1 when any sample is not ok (default: only when none is)")  # fmt: skip
+    p.add_argument("--json", action="store_true",
+                   help="print a machine-readable summary on stdout (messages go to stderr)")  # fmt: skip
     add_executor_args(p)
     p.set_defaults(func=run)
 
 
-def _split_files(path: Path) -> list[Path]:
-    from scdata.splits.reader import SplitFileError, open_split
-
-    if path.is_file():
-        return [path]
-    if not path.is_dir():
-        raise FileNotFoundError(f"{path}: no such split file or folder")
-    out = []
-    for f in sorted(path.glob("*.h5")):
-        try:
-            with open_split(f, grids=None):
-                out.append(f)
-        except SplitFileError:
-            continue
-    if not out:
-        raise FileNotFoundError(f"{path}: no split files (*.h5) in the folder")
-    return out
-
-
 def run(args: argparse.Namespace) -> int:
     from scdata.completion import CompletionError
-    from scdata.metrics.completions import open_completions
-    from scdata.metrics.scoring import ScoreConfig, score_split
+    from scdata.metrics.schema import ScoreConfig
+    from scdata.runs.completions import open_completions
+    from scdata.runs.score import score_folder, score_problems, score_split, split_files
     from scdata.splits.reader import SplitFileError
 
     try:
@@ -110,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
             confidence_tau=args.confidence_tau,
         )
         executor = executor_from_args(args)
-        splits = _split_files(Path(args.split))
+        splits = split_files(args.split)
         source = open_completions(
             args.completions,
             frame=args.frame,
@@ -121,7 +109,6 @@ def run(args: argparse.Namespace) -> int:
         return die(str(e))
     out = Path(args.out)
     common: dict[str, Any] = {
-        "config": cfg,
         "executor": executor,
         "progress": not args.no_progress,
         "resume": not args.no_resume,
@@ -129,95 +116,27 @@ def run(args: argparse.Namespace) -> int:
         "chunk_size": args.chunk_size,
         "plots": not args.no_plots,
         "n_boot": args.n_boot,
-        "log": _say,
+        "log": say,
     }
     try:
         if len(splits) == 1 and Path(args.split).is_file():
-            # score_split locks ``out`` itself
-            summary = score_split(splits[0], source, out, **common).summary
+            summary = score_split(splits[0], source, out, cfg, **common).summary
         else:
-            from scdata.locking import output_lock
-
-            out.mkdir(parents=True, exist_ok=True)
-            # the folder's own files: locked here; each split's subfolder by score_split
-            with output_lock(out, "score", _say):
-                summary = _score_folder(args, splits, source, out, cfg, common)
+            summary = score_folder(splits, source, out, cfg, **common).summary
     except (ValueError, CompletionError, SplitFileError) as e:
         return die(str(e))
     except OSError as e:  # LockError (another run on --out), unwritable folder, full disk
         return die(e.strerror if e.filename is None and e.strerror else str(e))
-    for s, ent in summary["splits"].items():
-        head = [m for m in ent["metrics"] if m.startswith(("jaccard_surface_", "chamfer_l1"))]
-        vals = ", ".join(f"{m} {ent['metrics'][m]['mean']:.4g}" for m in head)
-        print(
-            f"{s:15s} {ent['n_samples']:7d} samples ({ent['n_ok']} ok, {ent['n_missing']} missing, "
-            f"{ent['n_invalid']} invalid, {ent['n_failed']} failed)  {vals}"
-        )
+    problems = score_problems(summary, strict=args.strict)
+    if args.json:
+        print(json.dumps(to_jsonable(score_json(summary, out, problems)), indent=2))
+    else:
+        print(headline_lines(summary))
     print(f"wrote {out / 'scores.csv'}, {out / 'summary.md'}", file=sys.stderr)
-    return 0
+    for pr in problems:
+        print(f"scdata: error: {pr}", file=sys.stderr)
+    return 1 if problems else 0
 
 
-def _say(message: str) -> None:
+def say(message: str) -> None:
     print(message, file=sys.stderr)
-
-
-def _score_folder(
-    args: argparse.Namespace,
-    splits: list[Path],
-    source: Any,
-    out: Path,
-    cfg: Any,
-    common: dict[str, Any],
-) -> dict[str, Any]:
-    """Score every split file into ``out/<split>/``, then the pooled files into ``out``."""
-    from scdata.metrics.scoring import (
-        atomic_write_text,
-        run_record,
-        score_split,
-        summarize_rows,
-        write_rows_csv,
-        write_summary,
-    )
-
-    runs = [score_split(f, source, out / f.stem, warn_unknown=False, **common) for f in splits]
-    rows = [r for run_ in runs for r in run_.rows]
-    in_any = set().union(*({str(r["sample_id"]) for r in run_.rows} for run_ in runs))
-    unknown = sorted(set(source.ids()) - in_any)
-    missing = [m for run_ in runs for m in run_.missing]
-    bw = [w for run_ in runs for w in run_.bounds_warnings]
-    if unknown:
-        warnings.warn(
-            f"{len(unknown)} completion id(s) are in no split (listed in "
-            f"{out / 'unknown.txt'}): {', '.join(unknown[:5])}",
-            stacklevel=1,
-        )
-    write_rows_csv(rows, out / "scores.csv")
-    atomic_write_text(out / "missing.txt", "".join(f"{m}\n" for m in missing))
-    atomic_write_text(out / "unknown.txt", "".join(f"{u}\n" for u in unknown))
-    summary = summarize_rows(rows, n_boot=args.n_boot, seed=args.seed)
-    for run_ in runs:  # pooled confidence / calibration records of each split
-        rec = run_.summary["splits"].get(run_.split, {})
-        for k in ("confidence", "calibration"):
-            if k in rec:
-                summary["splits"][run_.split][k] = rec[k]
-    summary["run"] = run_record(
-        cfg,
-        source.describe(),
-        args.label,
-        {run_.split: str(run_.split_path) for run_ in runs},
-        missing,
-        unknown,
-        bw,
-    )
-    write_summary(summary, out)
-    if not args.no_plots:
-        from scdata.report.plots import save_score_plots
-
-        save_score_plots(
-            rows,
-            summary,
-            out / "plots",
-            curves={r.split: r.confidence_curve for r in runs},
-            calibrations={r.split: r.calibrations for r in runs},
-        )
-    return summary

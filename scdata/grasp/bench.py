@@ -38,11 +38,11 @@ def grasp_bench(
     grid_convention: str = "varley",
     log: Callable[[str], None] | None = None,
 ) -> dict[tuple[str, str], GraspRun]:
-    """Grasp-score every (adapter, split) of a :class:`scdata.bench.BenchResult` whose
+    """Grasp-score every (adapter, split) of a :class:`scdata.runs.bench.BenchResult` whose
     completions were saved; returns ``(adapter, split) -> GraspRun``. ``grid_convention``: the
     convention of saved 40^3 grid completions (the files do not say; the built-in voxel
     wrapper's is ``varley``)."""
-    from scdata.metrics.completions import open_completions
+    from scdata.runs.completions import open_completions
     from scdata.splits.reader import open_split
 
     cfg = config or GraspConfig()

@@ -142,7 +142,7 @@ def _chunk_file(partial: Path, start: int) -> Path:
 def _camera_points(
     comp: Completion, sample: Any, cfg: GraspConfig
 ) -> tuple[np.ndarray, np.ndarray | None]:
-    from scdata.metrics.completions import to_camera_points
+    from scdata.metrics.convert import to_camera_points
 
     pts, conf = to_camera_points(comp, sample, cfg.mesh_points, cfg.seed)
     sid = sample.sample_id
@@ -180,7 +180,8 @@ def grasp_sample(
 ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """Plan on ``completion`` and execute the ``top_k`` grasps on ``simulator`` (the sample's
     ground-truth object): the sample row and its trial rows."""
-    from scdata.metrics.scoring import ScoreConfig, score_sample
+    from scdata.metrics.sample import score_sample
+    from scdata.metrics.schema import ScoreConfig
 
     cfg = config
     jc = f"jaccard_surface_{cfg.jaccard_convention}"
@@ -291,7 +292,7 @@ def _run_task(task: _Task) -> tuple[int, int]:
             t["split"] = task.split_name
         rows.append(row)
         trials.extend(tr)
-    from scdata.metrics.scoring import atomic_write_text
+    from scdata.jobs import atomic_write_text
 
     atomic_write_text(
         _chunk_file(Path(task.partial_dir), task.start),
@@ -464,7 +465,7 @@ class GraspRun:
 
 
 def _completions_info(completions: Any) -> dict[str, Any]:
-    from scdata.metrics.scoring import _completions_info as info
+    from scdata.runs.score import _completions_info as info
 
     return info(completions)
 
@@ -516,12 +517,12 @@ def grasp_split(
     """Grasp-score every sample of one split (see the module docstring); writes
     ``samples.csv``, ``trials.csv``, ``summary.json`` / ``summary.md``, ``missing.txt`` and
     ``grasps.png`` into ``out_dir``. ``completions``: a
-    :class:`~scdata.metrics.completions.CompletionSource` or a mapping sample id ->
+    :class:`~scdata.runs.completions.CompletionSource` or a mapping sample id ->
     :class:`~scdata.completion.Completion`. ``meshes``: a folder with the ground-truth meshes of
     objects that are not built-in. ``cache_dir``: where decompositions are cached. ``indices``:
     only these samples of the split (e.g. the bench's seeded subset); default all."""
     from scdata.locking import output_lock
-    from scdata.metrics.completions import CompletionSource
+    from scdata.runs.completions import CompletionSource
     from scdata.splits.reader import open_split
 
     cfg = config or GraspConfig()
@@ -564,7 +565,8 @@ def grasp_split(
             if not resume or old != fp:
                 shutil.rmtree(partial)
         partial.mkdir(parents=True, exist_ok=True)
-        from scdata.metrics.scoring import atomic_write_text, write_rows_csv
+        from scdata.jobs import atomic_write_text
+        from scdata.runs.files import write_rows_csv
 
         atomic_write_text(meta, json.dumps({"fingerprint": fp}))
         # the one-off decompositions first, one task per object, so chunks only read the cache

@@ -7,7 +7,7 @@ one pair of KD-tree queries: the fast path for scoring). Voxels (``scdata.metric
 USN's mesh Jaccard (``scdata.metrics.mesh_jaccard``): :func:`usn_mesh_jaccard`.
 Statistics (``scdata.metrics.stats``): :func:`summarize`, :func:`bootstrap_ci`,
 :func:`paired_compare`. Confidence (``scdata.metrics.confidence``):
-:func:`precision_confidence_curve`, :func:`calibration`, :func:`save_confidence_plots`.
+:func:`precision_confidence_curve`, :func:`calibration` (their plots: ``scdata.report.plots``).
 
 Units are those of the inputs; nothing is scaled by 1000. Formulas and how other codebases name
 them: docs/METRICS.md.
@@ -20,7 +20,6 @@ from scdata.metrics.confidence import (
     PrecisionCurve,
     calibration,
     precision_confidence_curve,
-    save_confidence_plots,
 )
 from scdata.metrics.mesh_jaccard import MeshJaccard, usn_mesh_jaccard
 from scdata.metrics.points import (
@@ -73,39 +72,22 @@ __all__ = [
     "paired_compare",
     "point_metrics",
     "precision_confidence_curve",
-    "save_confidence_plots",
     "summarize",
     "usn_mesh_jaccard",
     "voxelize_points",
 ]
 
-# Scoring of external completions (readers, per-sample rows, whole splits, comparisons).
-from scdata.metrics.completions import (
-    CompletionSource,
-    open_completions,
-    to_camera_points,
-)
-from scdata.metrics.scoring import (
-    ScoreConfig,
-    ScoreRun,
-    read_rows_csv,
-    score_sample,
-    score_split,
-    summarize_rows,
-    write_rows_csv,
-    write_summary,
-)
+# One sample's score row, its schema and summaries of rows (pure; the runs: scdata.runs).
+from scdata.metrics.convert import to_camera_points
+from scdata.metrics.sample import score_sample
+from scdata.metrics.schema import ScoreConfig, bench_columns, score_columns
+from scdata.metrics.summary import summarize_rows
 
 __all__ += [
-    "CompletionSource",
     "ScoreConfig",
-    "ScoreRun",
-    "open_completions",
-    "read_rows_csv",
+    "bench_columns",
+    "score_columns",
     "score_sample",
-    "score_split",
     "summarize_rows",
     "to_camera_points",
-    "write_rows_csv",
-    "write_summary",
 ]

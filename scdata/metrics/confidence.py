@@ -25,10 +25,8 @@ Calibration of occupancy probabilities (reliability diagram, ECE)
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -204,72 +202,3 @@ def calibration(
         sum_predicted=np.bincount(b, weights=p, minlength=n_bins).astype(np.float64),
         sum_observed=np.bincount(b, weights=o, minlength=n_bins).astype(np.float64),
     )
-
-
-# -- plots ------------------------------------------------------------------------------------
-def save_confidence_plots(
-    path: str | Path,
-    *,
-    calibration: Calibration | None = None,
-    curve: PrecisionCurve | None = None,
-    title: str = "",
-    dpi: int = 120,
-) -> Path:
-    """Save the reliability diagram and/or the precision curve side by side as one PNG.
-
-    Uses ``matplotlib.figure.Figure`` with the Agg canvas directly: no pyplot, no global state.
-    """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    panels: Sequence[str] = [
-        n for n, x in (("calibration", calibration), ("curve", curve)) if x is not None
-    ]
-    if not panels:
-        raise ValueError("save_confidence_plots: pass calibration=, curve= or both")
-    fig = Figure(figsize=(5.0 * len(panels), 4.5))
-    FigureCanvasAgg(fig)
-    axes: list[Any] = [fig.add_subplot(1, len(panels), i + 1) for i in range(len(panels))]
-    for ax, name in zip(axes, panels):
-        if name == "calibration" and calibration is not None:
-            _draw_reliability(ax, calibration)
-        elif curve is not None:
-            _draw_curve(ax, curve)
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, format="png", dpi=dpi)
-    return out
-
-
-def _draw_reliability(ax: Any, cal: Calibration) -> None:
-    e = cal.bin_edges
-    width = np.diff(e)
-    obs = cal.observed_frequency
-    ok = cal.count > 0
-    ax.bar(e[:-1][ok], obs[ok], width=width[ok], align="edge", edgecolor="k", alpha=0.7,
-           label="observed frequency")  # fmt: skip
-    ax.plot([0, 1], [0, 1], "k--", lw=1, label="perfect calibration")
-    ax.plot(
-        cal.mean_predicted[ok], obs[ok], "o-", color="C1", label="bin: (mean predicted, observed)"
-    )
-    ax.set_xlim(0, 1)
-    ax.set_ylim(0, 1)
-    ax.set_xlabel("predicted occupancy probability")
-    ax.set_ylabel("observed occupancy frequency")
-    ax.set_title(f"reliability (ECE = {cal.ece:.4f}, n = {cal.n})")
-    ax.legend(loc="upper left", fontsize="small")
-
-
-def _draw_curve(ax: Any, curve: PrecisionCurve) -> None:
-    ok = ~np.isnan(curve.precision)
-    ax.plot(curve.fraction_kept[ok], curve.precision[ok], "-", color="C0", label="kept points")
-    ax.axhline(curve.precision_all, color="k", ls="--", lw=1, label="all points")
-    ax.set_xlim(0, 1)
-    ax.set_ylim(0, 1.02)
-    ax.set_xlabel("fraction of points kept (confidence >= threshold)")
-    ax.set_ylabel(f"precision (distance < {curve.tau:g})")
-    ax.set_title(f"precision vs confidence (area = {curve.area:.4f})")
-    ax.legend(loc="lower left", fontsize="small")

@@ -10,8 +10,6 @@ shards, and reports what happened.
 from __future__ import annotations
 
 import errno
-import hashlib
-import json
 import os
 import time
 import zlib
@@ -28,6 +26,8 @@ from numpy.typing import NDArray
 
 from scdata.camera import DEFAULT_CAMERA_POSITION, Intrinsics, backproject_depth, world_from_camera
 from scdata.grids import DEFAULT_CONVENTIONS, check_conventions, grid_convention
+from scdata.groundtruth import ObjectGroundTruth, object_ground_truth, view_record
+from scdata.jobs import fingerprint, remove_stale_temporaries
 from scdata.mesh import (
     LoadedMesh,
     LoadOptions,
@@ -39,7 +39,6 @@ from scdata.mesh import (
 )
 from scdata.parallel import ExecutorSpec, parallel_map
 from scdata.render.backends import DepthRenderer, create_renderer, describe_choice
-from scdata.render.groundtruth import ObjectGroundTruth, object_ground_truth, view_record
 from scdata.render.noise import NoiseConfig, apply_depth_noise
 from scdata.shard import (
     GRID_CHUNK_ROWS,
@@ -126,7 +125,7 @@ class RenderConfig:
         d = self.content_dict()
         d.pop("renderer")
         d.pop("provenance")
-        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+        return fingerprint(d)[:16]
 
 
 @dataclass(frozen=True)
@@ -543,17 +542,9 @@ def _render_one(
 
 
 def clean_stale_temporaries(out_dir: str | os.PathLike[str]) -> list[Path]:
-    """Remove ``*.h5.tmp-*`` files left by killed runs (never a complete shard)."""
-    removed = []
-    for p in Path(out_dir).glob("*.h5.tmp-*"):
-        if not p.name.rpartition(".tmp-")[2].isdigit():
-            continue  # not a name scdata gives its temporaries: someone else's file
-        try:
-            p.unlink()
-            removed.append(p)
-        except OSError:
-            pass
-    return removed
+    """Remove the temporaries killed runs left (never a complete shard; older scdata versions
+    named them ``<name>.h5.tmp-<pid>``)."""
+    return remove_stale_temporaries(out_dir, patterns=(".*.tmp-*", "*.h5.tmp-*"))
 
 
 def render_objects(

@@ -99,7 +99,7 @@ def save_grasp_figure(
     dpi: int = 100,
 ) -> Path:
     """Draw :func:`pick_examples` of a grasp run into ``path`` (PNG)."""
-    from scdata.metrics.completions import to_camera_points
+    from scdata.metrics.convert import to_camera_points
     from scdata.splits.reader import open_split
 
     examples = pick_examples(samples, trials)

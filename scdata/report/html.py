@@ -3,7 +3,7 @@
 :func:`write_report` writes, under the bench's output folder:
 
 ``scores.csv``          every row (one per adapter x sample; ``adapter`` column first)
-``summary.json``        per adapter: :func:`scdata.metrics.scoring.summarize_rows` of its rows
+``summary.json``        per adapter: :func:`scdata.metrics.summary.summarize_rows` of its rows
 ``timings.json``        per adapter and split: model / convert / prepare / scoring / wall seconds
 ``failures.csv``        adapter, split, sample, status, reason of every sample not scored ``ok``
 ``figures/``            gallery.png, per-object bars and distributions (PNG)
@@ -23,7 +23,8 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from scdata.metrics.scoring import atomic_write_text, write_rows_csv
+from scdata.jobs import atomic_write_text, provenance_lines, provenance_markdown, to_jsonable
+from scdata.metrics.schema import bench_columns, rows_to_csv_text
 from scdata.report.tables import (
     CHAMFER_SCALE,
     Table,
@@ -37,20 +38,23 @@ from scdata.report.tables import (
 
 
 def _jsonable(x: Any) -> Any:
-    from scdata.metrics.scoring import _jsonable as j
+    return to_jsonable(x)
 
-    return j(x)
+
+def write_rows_csv(rows: Sequence[Any], path: Path, columns: Sequence[str]) -> Path:
+    return atomic_write_text(path, rows_to_csv_text(rows, columns))
 
 
 def _timings(result: Any) -> tuple[dict[str, dict[str, Any]], dict[str, dict[str, Any]]]:
-    from scdata.bench import Timings
-
     per: dict[str, dict[str, Any]] = {}
-    tot: dict[str, Timings] = {}
+    tot: dict[str, dict[str, Any]] = {}
     for run in result.runs:
-        per.setdefault(run.adapter, {})[run.split] = asdict(run.timings)
-        tot.setdefault(run.adapter, Timings()).add(run.timings)
-    return per, {a: asdict(t) for a, t in tot.items()}
+        t = asdict(run.timings)
+        per.setdefault(run.adapter, {})[run.split] = t
+        acc = tot.setdefault(run.adapter, dict.fromkeys(t, 0))
+        for k, v in t.items():
+            acc[k] += v
+    return per, tot
 
 
 def _gallery_items(result: Any, split: str) -> dict[str, list[Any]]:
@@ -185,11 +189,9 @@ def write_report(
     extra_tables: Sequence[Table] = (),
     extra_figures: Sequence[tuple[str, Path]] = (),
 ) -> dict[str, Path]:
-    """Write the report of a :class:`scdata.bench.BenchResult` into ``result.out_dir``.
+    """Write the report of a :class:`scdata.runs.bench.BenchResult` into ``result.out_dir``.
     ``extra_tables`` follow the paper-style table (e.g. ``bench --grasp``'s grasp table);
     ``extra_figures`` (caption, PNG path) are added to the figures."""
-    from scdata.bench import bench_columns
-
     say = log or (lambda m: None)
     out = Path(result.out_dir)
     rows = result.rows
@@ -236,12 +238,14 @@ def write_report(
         figs += list(extra_figures)
     n_fail = len(fails)
     intro = _intro(result, n_fail)
-    files["report_md"] = atomic_write_text(
-        out / "report.md", _markdown(intro, tables, data, figs, out)
-    )
-    files["report_html"] = atomic_write_text(
-        out / "report.html", _html(intro, tables, data, figs, viewer)
-    )
+    prov = getattr(result, "provenance", None) or {}
+    md = _markdown(intro, tables, data, figs, out)
+    page = _html(intro, tables, data, figs, viewer)
+    if prov:  # at the foot of both: what made these numbers
+        md += "\n" + provenance_markdown(prov)
+        page = page.replace("</body></html>", _provenance_html(prov) + "</body></html>")
+    files["report_md"] = atomic_write_text(out / "report.md", md)
+    files["report_html"] = atomic_write_text(out / "report.html", page)
     for _, p in figs:
         files[p.stem] = p
     return files
@@ -433,3 +437,11 @@ def _html(
     parts += [_table_html(t) for t in data]
     parts.append("</body></html>\n")
     return "\n".join(parts)
+
+
+def _provenance_html(prov: Any) -> str:
+    e = html.escape
+    items = "".join(f"<li><code>{e(s)}</code></li>" for s in provenance_lines(prov))
+    # long hashes and JSON values wrap anywhere: the page never scrolls sideways on a phone
+    style = "overflow-wrap:anywhere;word-break:break-word;font-size:0.85em"
+    return f"<h2>Provenance</h2><ul class='provenance' style='{style}'>{items}</ul>\n"

@@ -2,8 +2,8 @@
 
 Every function draws on a fresh ``matplotlib.figure.Figure`` with the Agg canvas (no pyplot, no
 global state, safe in worker processes) and returns the path written. Inputs are the rows of
-:mod:`scdata.metrics.scoring` (dicts with ``split``, ``object`` and metric columns), the summary
-of :func:`scdata.metrics.scoring.summarize_rows`, or :class:`~scdata.metrics.stats.PairedComparison`
+:mod:`scdata.metrics.schema` (dicts with ``split``, ``object`` and metric columns), the summary
+of :func:`scdata.metrics.summary.summarize_rows`, or :class:`~scdata.metrics.stats.PairedComparison`
 objects. NaN scores (missing / invalid samples) are left out of every plot and counted in titles.
 """
 
@@ -18,6 +18,9 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from scdata.jobs import atomic_path
+from scdata.metrics.confidence import Calibration, PrecisionCurve
 
 DEFAULT_DPI = 110
 
@@ -34,14 +37,11 @@ def _figure(w: float, h: float, constrained: bool = False) -> Any:
 
 
 def _save(fig: Any, path: str | os.PathLike[str], dpi: int) -> Path:
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
     if fig.get_layout_engine() is None and not getattr(fig, "_scdata_fixed_layout", False):
         fig.tight_layout()
-    fig.savefig(tmp, format="png", dpi=dpi)
-    os.replace(tmp, out)
-    return out
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=dpi)
+    return Path(path)
 
 
 def _values(rows: Sequence[Mapping[str, Any]], metric: str) -> NDArray[np.float64]:
@@ -238,8 +238,6 @@ def save_score_plots(
     per-object bars of the headline metrics per split, and the pooled confidence plots
     (``curves``: split -> PrecisionCurve or None; ``calibrations``: split -> convention ->
     Calibration). Returns ``{name: path}``."""
-    from scdata.metrics.confidence import save_confidence_plots
-
     out = Path(out_dir)
     present = [m for m in (summary.get("metrics") or [])]
     if metrics is None:
@@ -357,7 +355,7 @@ def point_reliability(
     """Reliability of per-point confidence from a pooled precision-vs-confidence curve: for
     confidence bins ``[t_i, t_i+1)`` (the last one closed), the fraction of the bin's points
     within ``tau`` of the ground truth. Exact from the curve's kept / hit counts at the bin
-    edges (the pooled thresholds, :data:`scdata.metrics.scoring.POOLED_CONFIDENCE_THRESHOLDS`,
+    edges (the pooled thresholds, :data:`scdata.metrics.sample.POOLED_CONFIDENCE_THRESHOLDS`,
     hold every 0.025). Returns ``(bin_centres, observed_precision (NaN when empty), counts)``."""
     t = np.asarray(curve.thresholds, np.float64)
     kept = np.asarray(curve.n_kept, np.int64)
@@ -450,3 +448,71 @@ def plot_confidence_by_model(
     if title:
         fig.suptitle(title, fontsize="small")
     return _save(fig, path, dpi)
+
+
+# -- confidence plots (metrics/ draws nothing) -------------------------------------------------
+def save_confidence_plots(
+    path: str | Path,
+    *,
+    calibration: Calibration | None = None,
+    curve: PrecisionCurve | None = None,
+    title: str = "",
+    dpi: int = 120,
+) -> Path:
+    """Save the reliability diagram and/or the precision curve side by side as one PNG.
+
+    Uses ``matplotlib.figure.Figure`` with the Agg canvas directly: no pyplot, no global state.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    panels: Sequence[str] = [
+        n for n, x in (("calibration", calibration), ("curve", curve)) if x is not None
+    ]
+    if not panels:
+        raise ValueError("save_confidence_plots: pass calibration=, curve= or both")
+    fig = Figure(figsize=(5.0 * len(panels), 4.5))
+    FigureCanvasAgg(fig)
+    axes: list[Any] = [fig.add_subplot(1, len(panels), i + 1) for i in range(len(panels))]
+    for ax, name in zip(axes, panels):
+        if name == "calibration" and calibration is not None:
+            _draw_reliability(ax, calibration)
+        elif curve is not None:
+            _draw_curve(ax, curve)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=dpi)
+    return Path(path)
+
+
+def _draw_reliability(ax: Any, cal: Calibration) -> None:
+    e = cal.bin_edges
+    width = np.diff(e)
+    obs = cal.observed_frequency
+    ok = cal.count > 0
+    ax.bar(e[:-1][ok], obs[ok], width=width[ok], align="edge", edgecolor="k", alpha=0.7,
+           label="observed frequency")  # fmt: skip
+    ax.plot([0, 1], [0, 1], "k--", lw=1, label="perfect calibration")
+    ax.plot(
+        cal.mean_predicted[ok], obs[ok], "o-", color="C1", label="bin: (mean predicted, observed)"
+    )
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1)
+    ax.set_xlabel("predicted occupancy probability")
+    ax.set_ylabel("observed occupancy frequency")
+    ax.set_title(f"reliability (ECE = {cal.ece:.4f}, n = {cal.n})")
+    ax.legend(loc="upper left", fontsize="small")
+
+
+def _draw_curve(ax: Any, curve: PrecisionCurve) -> None:
+    ok = ~np.isnan(curve.precision)
+    ax.plot(curve.fraction_kept[ok], curve.precision[ok], "-", color="C0", label="kept points")
+    ax.axhline(curve.precision_all, color="k", ls="--", lw=1, label="all points")
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel("fraction of points kept (confidence >= threshold)")
+    ax.set_ylabel(f"precision (distance < {curve.tau:g})")
+    ax.set_title(f"precision vs confidence (area = {curve.area:.4f})")
+    ax.legend(loc="lower left", fontsize="small")

@@ -67,7 +67,7 @@ def _tau_text(t: str) -> str:
 
 
 def metric_axis(metric: str) -> MetricAxis:
-    """The display of a score column (see :mod:`scdata.metrics.scoring` for the columns)."""
+    """The display of a score column (see :mod:`scdata.metrics.schema` for the columns)."""
     m = _JACC.match(metric)
     if m:
         what = {"jaccard": "Jaccard", "voxel_precision": "voxel precision",

@@ -1,7 +1,7 @@
 """The bench's tables: the paper-style table (rows: models, columns: splits) and its companions.
 
 Input: the bench rows (scoring rows plus an ``adapter`` column). Statistics come from
-:func:`scdata.metrics.scoring.summarize_rows` per adapter (mean, 95% percentile-bootstrap CI of
+:func:`scdata.metrics.summary.summarize_rows` per adapter (mean, 95% percentile-bootstrap CI of
 the mean; samples that are not ``ok`` have NaN metrics, are left out and counted). Tables are
 returned as a small :class:`Table` (header + rows of strings) so that the Markdown and the HTML
 report show exactly the same cells.
@@ -14,7 +14,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from scdata.metrics.scoring import summarize_rows
+from scdata.metrics.summary import summarize_rows
 
 #: Chamfer distances are shown in millimetres (the rows are in metres).
 CHAMFER_SCALE = 1000.0
@@ -73,6 +73,12 @@ def cell(d: Mapping[str, Any] | None, digits: int = 3, scale: float = 1.0, ci: b
     return s
 
 
+def n_ok_cell(summary: Mapping[str, Any], split: str) -> str:
+    """``n_ok / n_samples`` of one split of a summary (``n/a`` when the split was not run)."""
+    e = summary.get("splits", {}).get(split)
+    return f"{e['n_ok']} / {e['n_samples']}" if e else "n/a"
+
+
 def primary_jaccard(summaries: BenchSummary) -> str:
     """The headline Jaccard: surface occupancy on the hyperpcr grid (the seed's table) when
     scored, else the first Jaccard column found."""
@@ -97,7 +103,7 @@ def paper_table(
     j = jaccard or primary_jaccard(summaries)
     header = ["model"]
     for s in splits:
-        header += [f"{s}: {j} [95% CI]", f"{s}: CD-L1 mm", f"{s}: {fscore}"]
+        header += [f"{s}: {j} [95% CI]", f"{s}: CD-L1 mm", f"{s}: {fscore}", f"{s}: n ok / n"]
     rows = []
     for a, summ in summaries.items():
         r = [a]
@@ -105,12 +111,13 @@ def paper_table(
             r.append(cell(_metric(summ, s, j)))
             r.append(cell(_metric(summ, s, chamfer), 2, CHAMFER_SCALE, ci=False))
             r.append(cell(_metric(summ, s, fscore), ci=False))
+            r.append(n_ok_cell(summ, s))
         rows.append(r)
     note = (
         f"{j}: mean over samples with the percentile-bootstrap 95% CI of the mean. CD-L1 = "
         "0.5 (mean |p - g| + mean |g - p|) in millimetres (camera frame). "
         f"{fscore}: F-score at that distance in metres. Samples that failed are excluded from "
-        "the means and counted in the failures table."
+        "the means and counted in the failures table; n ok / n: samples scored ok of those run."
     )
     return Table(f"Completion quality by split ({j})", header, rows, note)
 
@@ -125,7 +132,8 @@ def metric_table(
         r = [a]
         for s in splits:
             d = _metric(summ, s, metric)
-            r.append(cell(d, digits, scale) + (f" (n={d['n']})" if d else ""))
+            total = summ.get("splits", {}).get(s, {}).get("n_samples", 0)
+            r.append(cell(d, digits, scale) + (f" (n={d['n']}/{total})" if d else ""))
         rows.append(r)
     unit = " (x1000)" if scale == 1000.0 else ""
     return Table(f"{metric}{unit}", ["model", *splits], rows)
@@ -155,7 +163,7 @@ def failures_table(summaries: BenchSummary, splits: Sequence[str]) -> Table:
 
 
 def timings_table(timings: Mapping[str, Mapping[str, Any]]) -> Table:
-    """``timings[adapter]`` = summed :class:`scdata.bench.Timings` fields over the splits."""
+    """``timings[adapter]`` = summed :class:`scdata.runs.bench.Timings` fields over the splits."""
     header = [
         "model",
         "samples",

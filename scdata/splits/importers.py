@@ -26,7 +26,7 @@ Assumptions, each a parameter of :class:`VarleyImportConfig`:
 Meshes load with :func:`scdata.mesh.load_mesh` *without centring* (``center=False``, up axis
 ``mesh_up_axis``), so they stay in the frame of ``_model_pose``. Ground truth comes from a
 swappable function, by default the render pipeline's
-:func:`scdata.render.groundtruth.object_ground_truth` (surface samples + the binvox-style 256^3
+:func:`scdata.groundtruth.object_ground_truth` (surface samples + the binvox-style 256^3
 solid), and the per-view grids and Varley flags from the same module, so imported shards
 match rendered ones.
 """
@@ -91,7 +91,7 @@ GroundTruthFn = Callable[[Any, "VarleyImportConfig"], Any]
 
 def default_ground_truth(mesh: Any, config: VarleyImportConfig) -> Any:
     """The render pipeline's ground truth, seeded by ``config.seed``."""
-    from scdata.render.groundtruth import object_ground_truth
+    from scdata.groundtruth import object_ground_truth
 
     return object_ground_truth(
         mesh,
@@ -184,7 +184,7 @@ def import_object(
     intrinsics: Intrinsics | None = None,
 ) -> Path:
     """Import one object folder into one shard (written atomically)."""
-    from scdata.render.groundtruth import view_record  # no GL: ground truth only
+    from scdata.groundtruth import view_record  # no GL: ground truth only
 
     pc_dir = folder / "pointclouds"
     views: list[tuple[tuple[int, int, int], Path]] = []

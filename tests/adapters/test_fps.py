@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from scdata.adapters.fps import (
+from scdata.fps import (
     FPS_METHODS,
     farthest_point_sample,
     farthest_point_sample_points,

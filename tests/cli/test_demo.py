@@ -6,19 +6,18 @@ from pathlib import Path
 
 import pytest
 
-from scdata.cli.demo import DEMO_ADAPTERS, _train_hypernet, run_demo
 from scdata.cli.main import build_parser
+from scdata.runs.demo import DEMO_ADAPTERS, _train_hypernet, run_demo
 from scdata.splits.assign import SplitConfig
 
 
-def test_demo_small(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_demo_small(tmp_path: Path) -> None:
     out = tmp_path / "demo"
     objs = ["soup_can", "cracker_box", "orange", "mug", "bowl", "banana"]
-    rc = run_demo(out, views="first:3", limit=3, progress=False, objects=objs,
-                  split_config=SplitConfig(seed=0, n_val_objects=1))  # fmt: skip
-    assert rc == 0
-    printed = capsys.readouterr().out
-    assert f"report: {out / 'report' / 'report.html'}" in printed
+    res = run_demo(out, views="first:3", limit=3, progress=False, objects=objs,
+                   split_config=SplitConfig(seed=0, n_val_objects=1))  # fmt: skip
+    assert res.files["report_html"] == out / "report" / "report.html"
+    assert "| oracle |" in res.headline and "Completion quality" in res.headline
     md = (out / "report" / "report.md").read_text()
     for name in DEMO_ADAPTERS:
         assert f"| {name} |" in md
@@ -38,12 +37,12 @@ def test_demo_with_hypernet(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     objs = ["soup_can", "cracker_box", "orange", "mug", "bowl", "banana"]
     kw = dict(views="first:3", limit=2, progress=False, objects=objs, adapters=("partial",),
               split_config=SplitConfig(seed=0, n_val_objects=1), hypernet_steps=2)  # fmt: skip
-    assert run_demo(out, **kw) == 0  # type: ignore[arg-type]
+    run_demo(out, **kw)  # type: ignore[arg-type]
     md = (out / "report" / "report.md").read_text()
     assert "| partial |" in md and "| hypernet-tiny |" in md
     assert (out / "hypernet" / "last.pt").is_file()
     capsys.readouterr()
-    assert run_demo(out, **kw) == 0  # type: ignore[arg-type]  # rerun: the trained run is reused
+    run_demo(out, **kw)  # type: ignore[arg-type]  # rerun: the trained run is reused
     assert "already has 2 steps" in capsys.readouterr().err
     # a run folder trained with another recipe is refused, not silently reused
     with pytest.raises(ValueError, match="another training config"):

@@ -12,11 +12,12 @@ import numpy as np
 import pytest
 
 from scdata.adapters.registry import adapter_arguments, load_adapter
-from scdata.bench import BenchConfig, run_bench
 from scdata.cli.main import main
 from scdata.export import confidence_colours, export_completions, export_split, write_cloud
-from scdata.metrics.completions import open_completions, read_completion_file
-from scdata.metrics.scoring import ScoreConfig, score_split
+from scdata.metrics.schema import ScoreConfig
+from scdata.runs.bench import BenchConfig, run_bench
+from scdata.runs.completions import open_completions, read_completion_file
+from scdata.runs.score import score_split
 from scdata.shard import write_shard
 from scdata.splits.assign import SplitConfig
 from scdata.splits.reader import open_split

@@ -11,7 +11,7 @@ pytest.importorskip("mujoco", reason="the grasp metric needs scdata[grasp] (mujo
 pytest.importorskip("coacd", reason="the grasp metric needs scdata[grasp] (coacd)")
 
 from scdata.cli.main import main
-from scdata.metrics.scoring import read_rows_csv
+from scdata.runs.files import read_rows_csv
 
 
 def test_bench_grasp_table(

@@ -11,15 +11,11 @@ import pytest
 
 from scdata.completion import Completion, CompletionError
 from scdata.grids import Normalization
-from scdata.metrics.completions import (
-    check_bounds,
-    grid_boundary,
-    key_to_sample_id,
-    open_completions,
-    sample_key,
-    to_camera_points,
-)
-from scdata.metrics.scoring import ScoreConfig, score_sample, score_split
+from scdata.metrics.convert import check_bounds, grid_boundary, to_camera_points
+from scdata.metrics.sample import score_sample
+from scdata.metrics.schema import ScoreConfig
+from scdata.runs.completions import key_to_sample_id, open_completions, sample_key
+from scdata.runs.score import score_split
 from scdata.splits import open_split
 from scdata.splits.reader import Sample
 from tests.metrics.test_scoring import build_splits

@@ -8,12 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scdata.metrics import (
-    Calibration,
-    calibration,
-    precision_confidence_curve,
-    save_confidence_plots,
-)
+from scdata.metrics import Calibration, calibration, precision_confidence_curve
+from scdata.report.plots import save_confidence_plots
 
 GT = np.zeros((1, 3))
 PTS = np.array([[0.0, 0, 0], [0.05, 0, 0], [0.2, 0, 0], [0.3, 0, 0]])  # hits at tau 0.1: T T F F

@@ -13,19 +13,15 @@ import numpy as np
 import pytest
 from scipy.spatial.distance import cdist
 
-import scdata.metrics.scoring as scoring
+import scdata.metrics.sample as sample_mod
+import scdata.runs.score as scoring
 from scdata.completion import Completion
-from scdata.metrics.scoring import (
-    ScoreConfig,
-    read_rows_csv,
-    score_columns,
-    score_sample,
-    score_split,
-    summarize_rows,
-    write_rows_csv,
-    write_summary,
-)
+from scdata.metrics.sample import score_sample
+from scdata.metrics.schema import ScoreConfig, score_columns
+from scdata.metrics.summary import summarize_rows
 from scdata.parallel import ExecutorSpec
+from scdata.runs.files import read_rows_csv, write_rows_csv, write_summary
+from scdata.runs.score import score_split
 from scdata.splits import SplitConfig, make_splits, open_split
 from scdata.splits.reader import Sample
 from tests.splits.conftest import make_content
@@ -126,7 +122,7 @@ def test_grid_completion_filled_jaccard_and_calibration(samples: list[Sample]) -
     assert 0.0 <= row["jaccard_filled_varley"] <= 1.0  # resampled into the other placement
     assert math.isnan(row["ece_hyperpcr"])  # boolean grid: no probabilities
     prob = np.where(g, 0.9, 0.1)
-    row2, ex = scoring._score(s, Completion.from_grid(s.sample_id, prob, "hyperpcr"), CFG)
+    row2, ex = sample_mod._score(s, Completion.from_grid(s.sample_id, prob, "hyperpcr"), CFG)
     assert row2["jaccard_filled_hyperpcr"] == 1.0
     assert row2["ece_hyperpcr"] == pytest.approx(0.1, abs=1e-12)  # always 0.1 off
     assert ex.calibrations["hyperpcr"].n == g.size
@@ -169,7 +165,7 @@ def test_statuses(samples: list[Sample], monkeypatch: pytest.MonkeyPatch) -> Non
     def boom(*a: Any, **k: Any) -> Any:
         raise RuntimeError("kaboom")
 
-    monkeypatch.setattr(scoring, "point_metrics", boom)
+    monkeypatch.setattr(sample_mod, "point_metrics", boom)
     failed = score_sample(s, oracle(s), CFG)
     assert failed["status"] == "failed" and "kaboom" in failed["reason"]
     assert math.isnan(failed["jaccard_surface_varley"])  # nothing half-filled
@@ -181,12 +177,12 @@ def test_confidence_scores(samples: list[Sample]) -> None:
     far = gt + np.array([1.0, 0.0, 0.0], np.float32)  # nowhere near the object
     pts = np.concatenate([gt, far])
     conf = np.concatenate([np.full(len(gt), 0.9), np.full(len(gt), 0.2)])
-    row, ex = scoring._score(s, Completion.from_points(s.sample_id, pts, conf), CFG)
+    row, ex = sample_mod._score(s, Completion.from_points(s.sample_id, pts, conf), CFG)
     assert row["conf_precision_all@0.01"] == pytest.approx(0.5)
     assert row["conf_auc@0.01"] == pytest.approx(0.75)  # precision 0.5 at kept 1, 1 at kept 0.5
     assert ex.conf_total == len(pts)
     assert ex.conf_kept is not None and ex.conf_hits is not None
-    t = scoring.POOLED_CONFIDENCE_THRESHOLDS
+    t = sample_mod.POOLED_CONFIDENCE_THRESHOLDS
     assert ex.conf_kept[t <= 0.2].tolist() == [len(pts)] * int((t <= 0.2).sum())
     assert ex.conf_hits[(t > 0.2) & (t <= 0.9)].min() == len(gt)
     assert ex.conf_kept[t > 0.9].max() == 0

@@ -7,7 +7,7 @@ import trimesh
 
 from scdata.camera import transform_points
 from scdata.grids import GridSpec, resample_occupancy
-from scdata.render.groundtruth import (
+from scdata.groundtruth import (
     object_ground_truth,
     sample_surface,
     solid_occupancy,

@@ -13,8 +13,8 @@ import pytest
 
 from scdata.adapters.base import InputSpec, ModelInput, PointsOutput
 from scdata.adapters.registry import load_adapter
-from scdata.bench import BenchConfig, run_bench, select_indices
 from scdata.report.html import write_report
+from scdata.runs.bench import BenchConfig, run_bench, select_indices
 from scdata.shard import write_shard
 from scdata.splits.assign import SplitConfig
 from scdata.splits.writer import make_splits
@@ -101,7 +101,7 @@ def test_oracle_partial_and_failures(split_dir: Path, tmp_path: Path) -> None:
     md = files["report_md"].read_text()
     table = md[md.index("**Completion quality") :].split("\n\n")[1].splitlines()
     assert table[0].startswith("| model | train_views: jaccard_surface_hyperpcr [95% CI]")
-    assert len(table[0].split("|")) - 2 == 1 + 3 * len(SPLITS)
+    assert len(table[0].split("|")) - 2 == 1 + 4 * len(SPLITS)  # + n ok / n per split
     assert [ln.split("|")[1].strip() for ln in table[2:]] == ["partial", "oracle", "flaky"]
     assert "| oracle | 1.000 [1.000, 1.000] |" in md
     assert "failed" in md

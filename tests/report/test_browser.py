@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 from scdata.adapters.registry import load_adapter
-from scdata.bench import BenchConfig, run_bench
 from scdata.report.html import write_report
+from scdata.runs.bench import BenchConfig, run_bench
 from scdata.shard import write_shard
 from scdata.splits.assign import SplitConfig
 from scdata.splits.writer import make_splits

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from scdata.metrics.confidence import precision_confidence_curve
-from scdata.metrics.scoring import POOLED_CONFIDENCE_THRESHOLDS
+from scdata.metrics.sample import POOLED_CONFIDENCE_THRESHOLDS
 from scdata.report.gallery import (
     GalleryItem,
     GalleryPick,

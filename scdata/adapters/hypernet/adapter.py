@@ -115,6 +115,7 @@ class HypernetAdapter:
         self.sampler = over
         self.device = dev
         self.batch_size = int(batch_size)
+        self._seed = int(seed)
         if checkpoint is not None:
             self.model = model_from_checkpoint(checkpoint, str(dev))
             self.checkpoint: str | None = str(checkpoint)
@@ -131,6 +132,14 @@ class HypernetAdapter:
         self.name = f"hypernet-{self.config.name}" + (
             "" if checkpoint is not None else "-untrained"
         )
+
+    def fingerprint(self) -> str:
+        """What this adapter's results depend on beyond its name: the checkpoint file's sha256
+        (or the untrained model's config and seed), the sampler settings and the batch size."""
+        from scdata.jobs import file_sha256, fingerprint
+
+        weights = file_sha256(self.checkpoint) if self.checkpoint else f"untrained:{self._seed}"
+        return fingerprint("hypernet", weights, self.config, self.sampler, self.batch_size)
 
     def complete(self, inputs: Sequence[ModelInput]) -> Sequence[Output | None]:
         """One :class:`ImplicitOutput` per input (normalised frame; see the module docstring)."""

@@ -27,7 +27,7 @@ Deviations from the published code, each a named config field or noted here:
   a normally initialised one and training first fits the average shape. The published code uses
   PyTorch's default Linear init for the heads, whose generated MLPs start with logits of order
   5 (``head_init="default"`` reproduces it). Initialisation only; the architecture is the same.
-* Farthest point sampling inside the grouper uses :func:`scdata.adapters.fps.farthest_point_sample`
+* Farthest point sampling inside the grouper uses :func:`scdata.fps.farthest_point_sample`
   (fpsample, on the CPU; the published code uses the pointnet2 CUDA op).
 """
 
@@ -176,7 +176,7 @@ def fps_indices(points: Tensor, n: int) -> Tensor:
 
     Runs fpsample on the CPU (exact FPS; deterministic), like the grouper's pointnet2 op.
     """
-    from scdata.adapters.fps import farthest_point_sample
+    from scdata.fps import farthest_point_sample
 
     pts = points.detach().to("cpu", torch.float32).numpy()
     out = np.empty((pts.shape[0], n), dtype=np.int64)

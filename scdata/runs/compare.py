@@ -1,5 +1,12 @@
 """Paired comparison of two score runs (``scdata compare A B``) on their common samples.
 
+A and B are named runs: a score folder / scores CSV holding one run, or one adapter of a bench
+``scores.csv`` holding several (``--a NAME --b NAME``; both may come from the same file). A
+file holding several names and no name given is refused with the list of names, never paired
+silently. Rows are labelled by name; each metric says which direction is better (higher for
+Jaccard / F-score / precision / recall, lower for distances and ECE) and which side the CI
+favours; rows without any pair (n = 0) are left out of the tables.
+
 Samples pair on ``(split, sample_id)``. For each metric and split,
 :func:`scdata.metrics.stats.paired_compare` gives the mean / median difference ``A - B``, its
 bootstrap CI and the two-sided Wilcoxon signed-rank p-value; pairs where either side is NaN
@@ -19,13 +26,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from scdata.metrics.scoring import (
-    _jsonable,
-    atomic_write_text,
-    metric_columns,
-    read_rows_csv,
-)
+from scdata.jobs import atomic_write_json, atomic_write_text
+from scdata.jobs import to_jsonable as _jsonable
+from scdata.metrics.schema import metric_columns
 from scdata.metrics.stats import PairedComparison, paired_compare
+from scdata.runs.files import read_rows_csv
 
 #: Metrics compared when none are named (those present in both runs).
 DEFAULT_COMPARE_PREFIXES = ("jaccard_surface_", "jaccard_filled_", "chamfer_l1", "fscore@0.01")
@@ -39,6 +44,58 @@ def load_results(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
     if not csv.is_file():
         raise ValueError(f"{p}: no scores.csv (run `scdata score ... --out {p}` first)")
     return read_rows_csv(csv)
+
+
+#: Metric prefixes where a larger value is better (all others: smaller is better).
+HIGHER_IS_BETTER = ("jaccard_", "fscore@", "precision@", "recall@", "voxel_precision_",
+                    "voxel_recall_", "conf_auc@", "conf_precision_all@")  # fmt: skip
+
+
+def higher_is_better(metric: str) -> bool:
+    """Whether a larger ``metric`` is better (Jaccard, F-score, ...) or a smaller (distances)."""
+    return metric.startswith(HIGHER_IS_BETTER)
+
+
+def better_side(metric: str, c: PairedComparison, label_a: str, label_b: str) -> str:
+    """``label_a`` / ``label_b`` when the CI of the mean difference A - B excludes 0 in favour
+    of that side, else ``"neither (CI includes 0)"``; ``"n/a"`` without pairs."""
+    if c.n == 0 or not (np.isfinite(c.ci_low) and np.isfinite(c.ci_high)):
+        return "n/a"
+    up = higher_is_better(metric)
+    if c.ci_low > 0:
+        return label_a if up else label_b
+    if c.ci_high < 0:
+        return label_b if up else label_a
+    return "neither (CI includes 0)"
+
+
+def named_runs(
+    path: str | os.PathLike[str], rows: Sequence[Mapping[str, Any]]
+) -> dict[str, list[Mapping[str, Any]]]:
+    """The runs in one results file, by name: one per ``adapter`` of a bench ``scores.csv``
+    (first-seen order), else the single run named by its label (``summary.json``) or file."""
+    if rows and any(str(r.get("adapter") or "") for r in rows):
+        out: dict[str, list[Mapping[str, Any]]] = {}
+        for r in rows:
+            out.setdefault(str(r.get("adapter") or ""), []).append(r)
+        return out
+    return {_label(path, rows): list(rows)}
+
+
+def pick_run(
+    runs: Mapping[str, list[Mapping[str, Any]]], name: str | None, path: Any, flag: str
+) -> tuple[str, list[Mapping[str, Any]]]:
+    """The run ``name`` of ``runs`` (from ``path``); without a name the only run there is.
+    ``ValueError`` listing the names when the name is unknown or the choice ambiguous."""
+    names = ", ".join(runs) or "(none)"
+    if name is not None:
+        if name not in runs:
+            raise ValueError(f"{path}: no run named {name!r} for {flag} (names: {names})")
+        return name, runs[name]
+    if len(runs) != 1:
+        raise ValueError(f"{path} holds {len(runs)} runs ({names}); say which with {flag} NAME")
+    n = next(iter(runs))
+    return n, runs[n]
 
 
 def _label(path: str | os.PathLike[str], rows: Sequence[Mapping[str, Any]]) -> str:
@@ -65,15 +122,23 @@ class CompareResult:
     pairs: dict[str, dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]]
     files: dict[str, Path] = field(default_factory=dict)
 
+    provenance: dict[str, Any] = field(default_factory=dict)
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "label_a": self.label_a,
             "label_b": self.label_b,
             "difference": "A - B",
             "metrics": self.metrics,
+            "better": {m: "higher" if higher_is_better(m) else "lower" for m in self.metrics},
             "comparisons": {
-                m: {s: c.as_dict() for s, c in d.items()} for m, d in self.comparisons.items()
+                m: {
+                    s: {**c.as_dict(), "favours": better_side(m, c, self.label_a, self.label_b)}
+                    for s, c in d.items()
+                }
+                for m, d in self.comparisons.items()
             },
+            "provenance": self.provenance,
         }
 
 
@@ -144,22 +209,30 @@ def compare_markdown(res: CompareResult) -> str:
         "CI: percentile bootstrap of the mean difference; p: two-sided Wilcoxon signed-rank.",
         "",
     ]
+    la, lb = res.label_a, res.label_b
     for m, d in res.comparisons.items():
         conf = round(100 * next(iter(d.values())).confidence) if d else 95
+        rows = [(s, c) for s, c in d.items() if c.n > 0]
+        lines += [f"## {m} ({'higher' if higher_is_better(m) else 'lower'} is better)", ""]
+        if not rows:
+            lines += ["No sample has a finite score on both sides.", ""]
+            continue
         lines += [
-            f"## {m}",
-            "",
-            f"| split | n | mean A | mean B | mean A-B | median A-B | {conf}% CI | Wilcoxon p "
-            "| NaN pairs | only A | only B |",
-            "| --- | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: |",
+            f"| split | n pairs | mean {la} | mean {lb} | mean A-B | median A-B | {conf}% CI "
+            "| Wilcoxon p | better | NaN pairs | only A | only B |",
+            "| --- | ---: | ---: | ---: | ---: | ---: | --- | ---: | --- | ---: | ---: | ---: |",
         ]
-        for s, c in d.items():
+        for s, c in rows:
             lines.append(
                 f"| {s} | {c.n} | {g(c.mean_a)} | {g(c.mean_b)} | {g(c.mean_diff)} "
                 f"| {g(c.median_diff)} | [{g(c.ci_low)}, {g(c.ci_high)}] | {g(c.wilcoxon_p)} "
-                f"| {c.n_nan_pairs} | {c.n_only_a} | {c.n_only_b} |"
+                f"| {better_side(m, c, la, lb)} | {c.n_nan_pairs} | {c.n_only_a} | {c.n_only_b} |"
             )
         lines.append("")
+    if res.provenance:
+        from scdata.jobs import provenance_markdown
+
+        lines.append(provenance_markdown(res.provenance))
     return "\n".join(lines)
 
 
@@ -175,6 +248,8 @@ def write_compare(
         ),
         "md": atomic_write_text(out / "compare.md", compare_markdown(res)),
     }
+    if res.provenance:
+        files["provenance"] = atomic_write_json(out / "provenance.json", res.provenance)
     if plots:
         from scdata.report.plots import plot_paired_differences, plot_paired_scatter, safe_name
 
@@ -191,18 +266,75 @@ def write_compare(
 
 def compare_results(
     a: str | os.PathLike[str],
-    b: str | os.PathLike[str],
+    b: str | os.PathLike[str] | None = None,
     out_dir: str | os.PathLike[str] | None = None,
     metrics: Sequence[str] | None = None,
     n_boot: int = 1000,
     seed: int = 0,
     plots: bool = True,
+    *,
+    name_a: str | None = None,
+    name_b: str | None = None,
 ) -> CompareResult:
-    """Compare two score folders (or scores CSVs); write the outputs when ``out_dir`` is given."""
-    ra, rb = load_results(a), load_results(b)
-    res = compare_rows(ra, rb, metrics, n_boot, seed, _label(a, ra), _label(b, rb))
+    """Compare run ``name_a`` of ``a`` with run ``name_b`` of ``b`` (score folders or scores
+    CSVs; ``b`` None: both from ``a``); write the outputs when ``out_dir`` is given. A file
+    with several runs needs the name (``ValueError`` lists them)."""
+    ra = load_results(a)
+    rb = load_results(b) if b is not None else ra
+    na, rows_a = pick_run(named_runs(a, ra), name_a, a, "--a")
+    nb, rows_b = pick_run(named_runs(b if b is not None else a, rb), name_b,
+                          b if b is not None else a, "--b")  # fmt: skip
+    if b is None and na == nb:
+        raise ValueError(f"{a}: --a and --b name the same run {na!r}; name two different runs")
+    res = compare_rows(rows_a, rows_b, metrics, n_boot, seed, na, nb)
     if res.label_a == res.label_b:
         res.label_a, res.label_b = f"A:{res.label_a}", f"B:{res.label_b}"
+    res.provenance = _compare_provenance(a, b, na, nb, n_boot, seed)
     if out_dir is not None:
         write_compare(res, out_dir, plots)
     return res
+
+
+def _compare_provenance(a: Any, b: Any, na: str, nb: str, n_boot: int, seed: int) -> dict[str, Any]:
+    from scdata.jobs import file_sha256, provenance
+
+    def src(p: Any, name: str) -> dict[str, Any]:
+        q = Path(p)
+        csv = q / "scores.csv" if q.is_dir() else q
+        rec: dict[str, Any] = {"path": str(q), "name": name, "scores_sha256": file_sha256(csv)}
+        for f in (
+            (q if q.is_dir() else q.parent) / "summary.json",
+            (q if q.is_dir() else q.parent) / "provenance.json",
+        ):
+            try:
+                d = json.loads(f.read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                continue
+            prov = d.get("provenance", d) if isinstance(d, dict) else None
+            if isinstance(prov, dict) and prov.get("scdata_version"):
+                rec["provenance"] = prov
+                break
+        return rec
+
+    return provenance(
+        run="compare",
+        a=src(a, na),
+        b=src(b if b is not None else a, nb),
+        seeds={"bootstrap_seed": seed},
+        n_boot=n_boot,
+    )
+
+
+def compare_lines(res: CompareResult) -> list[str]:
+    """One line per metric and split with pairs: n, A - B with its CI, p, the favoured side."""
+    out = []
+    for m, d in res.comparisons.items():
+        for s, c in d.items():
+            if c.n == 0:
+                continue
+            out.append(
+                f"{m:28s} {s:15s} n={c.n:6d}  A-B {c.mean_diff:+.5g} "
+                f"[{c.ci_low:+.5g}, {c.ci_high:+.5g}]  p={c.wilcoxon_p:.3g}  "
+                f"better: {better_side(m, c, res.label_a, res.label_b)}"
+            )
+    return out

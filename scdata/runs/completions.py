@@ -37,34 +37,27 @@ a ``.npy`` / ``.npz`` is refused with a :class:`CompletionError` naming the file
 from __future__ import annotations
 
 import os
-import zlib
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from scdata.camera import transform_points
 from scdata.completion import (
     FRAMES,
     NORMALIZATIONS,
     Completion,
     CompletionError,
     Frame,
-    normalize,
 )
-from scdata.grids import GRID_RESOLUTION, Normalization, check_conventions
+from scdata.grids import GRID_RESOLUTION, check_conventions
 from scdata.metrics.voxels import binarize
 
 #: NPZ keys: the sample id's ``/`` becomes this separator (``mug/3_1_7`` -> ``mug__3_1_7``).
 NPZ_SEPARATOR = "__"
 #: File extensions read from a completion directory.
 FILE_EXTENSIONS = (".npy", ".ply", ".pcd", ".obj")
-#: Bounds check: a completion whose centroid lies more than this many ground-truth extents
-#: from the ground truth's centroid, or whose extent is off by more than this factor, is flagged.
-MAX_CENTROID_OFFSET = 2.0
-MAX_SCALE_RATIO = 10.0
 _GRID_SHAPE = (GRID_RESOLUTION,) * 3
 _NPZ_SUFFIXES = ("confidence", "vertices", "faces")
 
@@ -523,6 +516,28 @@ class CompletionSource:
             "n_completions": len(self.ids()),
         }
 
+    def identity(self, ids: Sequence[str] | None = None) -> dict[str, Any]:
+        """What changes when the completions change, for fingerprints: the file's identity
+        (device, inode, size, mtime, ctime: any write changes the ctime) for a file, the
+        identity of each per-sample file of ``ids`` for a directory (``ids`` None: the part
+        shared by every sample)."""
+
+        def ident(p: Path) -> list[int]:
+            try:
+                st = p.stat()
+            except OSError:
+                return []
+            return [st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns]
+
+        if self.format != "directory":
+            return {} if ids is not None else {"file_identity": ident(self.path)}
+        if ids is None:
+            return {}
+        assert self._index is not None
+        return {
+            "files": [[i, ident(Path(self._index[i])) if i in self._index else None] for i in ids]
+        }
+
     def get(self, sample_id: str) -> Completion | None:
         assert self._index is not None
         entry = self._index.get(sample_id)
@@ -679,130 +694,3 @@ def open_completions(
     return CompletionSource(
         path, frame=frame, normalization=normalization, grid_convention=grid_convention
     )
-
-
-# -- into the camera frame --------------------------------------------------------------------
-def normalization_for(sample: Any, normalization: str) -> Normalization:
-    """The unit-box normalisation of a sample: ``partial_bbox`` (the partial's bounding box, no
-    ground truth needed) or ``gt_bbox`` (the ground truth's box, Rosasco et al.'s evaluation)."""
-    if normalization not in NORMALIZATIONS:
-        raise CompletionError(
-            f"{sample.sample_id}: unknown normalization {normalization!r}; use {NORMALIZATIONS}"
-        )
-    return normalize(sample, normalization)
-
-
-def _to_camera(p: NDArray[Any], completion: Completion, sample: Any) -> NDArray[np.float64]:
-    if completion.frame == "camera":
-        return np.asarray(p, dtype=np.float64)
-    if completion.frame == "object":
-        return transform_points(sample.camera_from_object, p)
-    assert completion.normalization is not None
-    return normalization_for(sample, completion.normalization).invert(p)
-
-
-def mesh_rng(seed: int, sample_id: str) -> np.random.Generator:
-    """The RNG that samples a mesh completion: keyed by ``(seed, crc32(sample_id))`` so a sample
-    gets the same points whatever the chunking or worker."""
-    return np.random.default_rng([int(seed) & 0xFFFFFFFF, zlib.crc32(sample_id.encode())])
-
-
-def grid_boundary(occupied: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    """Occupied voxels with an empty 6-neighbour (grid borders count as empty): the surface of a
-    filled grid; a surface (shell) grid is returned unchanged."""
-    from scipy.ndimage import binary_erosion
-
-    return occupied & ~binary_erosion(occupied, border_value=0)
-
-
-def to_camera_points(
-    completion: Completion, sample: Any, n_mesh_points: int = 16384, seed: int = 0
-) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
-    """Any completion as camera-frame points (metres) and their confidence (or ``None``).
-
-    points: transformed from the declared frame; meshes: ``n_mesh_points`` points uniform by area
-    (seeded by :func:`mesh_rng`); grids: centres of the boundary voxels (:func:`grid_boundary`)
-    of the occupancy (``> 0.5``) in the sample's grid of the completion's convention.
-    """
-    sid = sample.sample_id
-    if completion.kind == "points":
-        assert completion.points is not None
-        conf = completion.confidence
-        return (
-            _to_camera(completion.points, completion, sample),
-            None if conf is None else np.asarray(conf, dtype=np.float64),
-        )
-    if completion.kind == "mesh":
-        import trimesh
-
-        assert completion.mesh_vertices is not None and completion.mesh_faces is not None
-        v = _to_camera(completion.mesh_vertices, completion, sample)
-        mesh = trimesh.Trimesh(v, completion.mesh_faces, process=False)
-        if not np.isfinite(v).all():
-            raise CompletionError(f"{sid}: mesh vertices contain NaN or inf")
-        if len(mesh.faces) == 0 or not float(mesh.area) > 0:
-            raise CompletionError(f"{sid}: the mesh has no surface area to sample")
-        pts, _ = trimesh.sample.sample_surface(mesh, int(n_mesh_points), seed=mesh_rng(seed, sid))
-        return np.asarray(pts, dtype=np.float64), None
-    assert completion.grid is not None and completion.grid_convention is not None
-    spec = grid_spec_of(sample, completion.grid_convention)
-    occ = completion_occupancy(completion)
-    if occ.shape != spec.shape:
-        raise CompletionError(f"{sid}: grid shape {occ.shape} != the sample's grid {spec.shape}")
-    idx = np.argwhere(grid_boundary(occ))
-    pts = np.asarray(spec.origin) + (idx + 0.5) * spec.voxel_size
-    return pts.astype(np.float64), None
-
-
-def grid_spec_of(sample: Any, convention: str) -> Any:
-    """The sample's :class:`~scdata.grids.GridSpec` of ``convention``; clear errors if none."""
-    try:
-        spec = sample.grid_spec(convention)
-    except KeyError as e:
-        raise CompletionError(str(e).strip("'\"")) from None
-    if spec is None:
-        raise CompletionError(f"{sample.sample_id}: the split has no {convention!r} grid here")
-    return spec
-
-
-def completion_occupancy(completion: Completion) -> NDArray[np.bool_]:
-    """Boolean occupancy of a grid completion (probabilities ``> 0.5``)."""
-    try:
-        assert completion.grid is not None
-        return binarize(completion.grid, f"{completion.sample_id} grid")
-    except ValueError as e:
-        raise CompletionError(str(e)) from None
-
-
-def check_bounds(
-    points_camera: NDArray[np.floating[Any]],
-    gt_camera: NDArray[np.floating[Any]],
-    max_offset: float = MAX_CENTROID_OFFSET,
-    max_scale: float = MAX_SCALE_RATIO,
-) -> str:
-    """Why camera-frame ``points`` look misplaced against the ground truth ('' when they don't).
-
-    Flags a centroid more than ``max_offset`` ground-truth extents (largest bounding-box side)
-    from the ground truth's centroid, or an extent more than ``max_scale`` times too large or
-    small: the usual sign of a wrong declared frame or of millimetres.
-    """
-    p = np.asarray(points_camera)
-    g = np.asarray(gt_camera)
-    if len(p) == 0 or len(g) == 0:
-        return ""
-    # A coarse check: a strided subsample of <= ~4096 points of each cloud is plenty (and ~8x
-    # cheaper on 16,384-point clouds): the thresholds are factors of 2 and 10, not fine margins.
-    p = np.asarray(p[:: max(1, len(p) // 4096)], dtype=np.float64)
-    g = np.asarray(g[:: max(1, len(g) // 4096)], dtype=np.float64)
-    ge = float((g.max(axis=0) - g.min(axis=0)).max())
-    if not ge > 0:
-        return ""
-    off = float(np.linalg.norm(p.mean(axis=0) - g.mean(axis=0))) / ge
-    pe = float((p.max(axis=0) - p.min(axis=0)).max())
-    msgs = []
-    if off > max_offset:
-        msgs.append(f"centroid {off:.1f} gt extents from the ground truth's")
-    ratio = pe / ge
-    if len(p) > 1 and (ratio > max_scale or ratio < 1.0 / max_scale):
-        msgs.append(f"extent {ratio:.3g}x the ground truth's")
-    return "; ".join(msgs)

@@ -1,0 +1,389 @@
+"""The job engine shared by render, score and bench: atomic writes, fingerprints, chunk stores.
+
+Every long run in scdata has the same shape: lock the output folder, remove the temporaries a
+killed run left there, skip the work already done *with the same inputs*, do the rest (in
+chunks, possibly on other processes), and write every file so that a reader never sees it half
+written. This module is the one place that shape is written down:
+
+* :func:`atomic_path` / :func:`atomic_write` / :func:`atomic_write_json`: a temporary name in
+  the same folder (:func:`temporary_path`), fsync, rename. No other module writes its own.
+* :func:`fingerprint`: the one hash of "everything a result depends on" (canonical JSON of
+  plain data; dataclasses, paths, numpy values and tuples are made plain first);
+  :func:`file_sha256` for the content of a file (cached per process on the file's identity:
+  device, inode, size, mtime and ctime, so an edited file is always hashed again).
+* :func:`remove_stale_temporaries`: the one cleanup of temporaries (``.<name>.tmp-<pid>-<tag>``)
+  a killed run left; only run it under the output folder's lock.
+* :func:`run_folder`: create, lock (:func:`scdata.locking.output_lock`) and clean an output
+  folder for the run.
+* :class:`ChunkStore`: a folder of chunk results; each chunk's files are committed atomically,
+  its *done marker* last, holding the chunk's own fingerprint: a rerun redoes exactly the chunks
+  whose inputs changed, keeps the others, and a run only ever removes files it named itself.
+* :func:`safe_component`: names read from files (a split's ``split`` attribute, an adapter's
+  name) become folder names only through this check: one plain path component, never ``..``,
+  an absolute path or a separator.
+* :func:`provenance`: what every output folder records about the run that wrote it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import datetime as _dt
+import errno
+import hashlib
+import json
+import math
+import os
+import re
+import secrets
+import shutil
+import sys
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+#: The marker of every temporary scdata writes: ``.<final name>.tmp-<pid>-<tag>``.
+TMP_MARK = ".tmp-"
+#: How a temporary's name ends: ``.tmp-<pid>-<6 hex>`` (older versions: ``.tmp-<pid>``).
+_TMP_NAME = re.compile(r"\.tmp-\d+(-[0-9a-f]{6})?$")
+#: Longest name accepted by :func:`safe_component` (most file systems allow 255 bytes).
+MAX_COMPONENT_BYTES = 200
+
+
+# -- plain data and hashes -----------------------------------------------------------------------
+def to_jsonable(x: Any) -> Any:
+    """``x`` as plain JSON data: dataclasses and mappings as dicts (string keys), tuples / sets /
+    arrays as lists, numpy scalars as Python numbers, paths as strings, NaN / inf as ``None``."""
+    if dataclasses.is_dataclass(x) and not isinstance(x, type):
+        return to_jsonable(dataclasses.asdict(x))
+    if isinstance(x, Mapping):
+        return {str(k): to_jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [to_jsonable(v) for v in x]
+    if isinstance(x, set | frozenset):
+        return sorted(to_jsonable(v) for v in x)
+    if isinstance(x, bool) or x is None or isinstance(x, int | str):
+        return x
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, os.PathLike):
+        return os.fspath(x)
+    tolist = getattr(x, "tolist", None)  # numpy scalars and arrays, without importing numpy
+    if callable(tolist):
+        return to_jsonable(tolist())
+    return str(x)
+
+
+def fingerprint(*parts: Any) -> str:
+    """The sha256 (hex) of ``parts`` as canonical JSON (:func:`to_jsonable`, sorted keys; one
+    part is hashed as itself, several as a list).
+
+    The one fingerprint function: whatever a stored result depends on goes in, so a rerun
+    reuses the result only when every input is the same."""
+    payload = parts[0] if len(parts) == 1 else list(parts)
+    text = json.dumps(to_jsonable(payload), sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+_SHA_CACHE: dict[tuple[str, int, int, int, int, int], str] = {}
+
+
+def file_sha256(path: str | os.PathLike[str]) -> str:
+    """sha256 (hex) of a file's bytes. Cached in this process on (device, inode, size, mtime,
+    ctime): any write to the file changes its ctime, so a changed file is hashed again."""
+    p = Path(path)
+    st = p.stat()
+    key = (str(p.resolve()), st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+    got = _SHA_CACHE.get(key)
+    if got is None:
+        h = hashlib.sha256()
+        with p.open("rb") as f:
+            for block in iter(lambda: f.read(1 << 22), b""):
+                h.update(block)
+        got = _SHA_CACHE[key] = h.hexdigest()
+    return got
+
+
+# -- names read from files -------------------------------------------------------------------------
+def safe_component(name: Any, what: str = "name") -> str:
+    """``name`` if it is one safe path component; else :class:`ValueError` naming ``what``.
+
+    Safe: a non-empty string of at most :data:`MAX_COMPONENT_BYTES` bytes, not ``.`` / ``..``,
+    without ``/``, ``\\``, NUL or other control characters, not starting with ``~`` or ``-``.
+    Names read from files are data: this is the only way one becomes part of a path."""
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"{what} {name!r} cannot name a folder (empty or not a string)")
+    bad = (
+        name in (".", "..")
+        or any(c in name for c in "/\\\0")
+        or any(ord(c) < 32 or ord(c) == 127 for c in name)
+        or name[0] in "~-"
+        or name != name.strip()
+        or len(name.encode("utf-8", "surrogateescape")) > MAX_COMPONENT_BYTES
+    )
+    if bad:
+        raise ValueError(
+            f"{what} {name!r} cannot name a folder: it must be one plain path component "
+            "(no '/', '\\', '..', leading '~' or '-', control characters; at most "
+            f"{MAX_COMPONENT_BYTES} bytes)"
+        )
+    return name
+
+
+def inside(root: str | os.PathLike[str], *components: str) -> Path:
+    """``root / c1 / c2 ...`` after checking every component with :func:`safe_component`."""
+    p = Path(root)
+    for c in components:
+        p = p / safe_component(c, "path component")
+    return p
+
+
+# -- atomic writes ---------------------------------------------------------------------------------
+def temporary_path(final: str | os.PathLike[str]) -> Path:
+    """A fresh temporary name next to ``final``: ``.<name>.tmp-<pid>-<random>`` (hidden, unique
+    per process and call, recognised by :func:`remove_stale_temporaries`)."""
+    f = Path(final)
+    return f.with_name(f".{f.name}{TMP_MARK}{os.getpid()}-{secrets.token_hex(3)}")
+
+
+def _fsync_dir(folder: Path) -> None:
+    with contextlib.suppress(OSError):
+        fd = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+@contextlib.contextmanager
+def atomic_path(final: str | os.PathLike[str]) -> Iterator[Path]:
+    """``with atomic_path(final) as tmp:`` write ``tmp`` (any library, by path); on success it
+    is fsynced and renamed to ``final``, on any error removed. A full disk is reported as an
+    ``OSError`` naming ``final``."""
+    f = Path(final)
+    f.parent.mkdir(parents=True, exist_ok=True)
+    tmp = temporary_path(f)
+    try:
+        yield tmp
+        with open(tmp, "rb") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, f)
+    except BaseException as e:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        if isinstance(e, OSError) and e.errno == errno.ENOSPC:
+            raise OSError(errno.ENOSPC, f"{f}: cannot write it (no space left on device)") from e
+        raise
+    _fsync_dir(f.parent)
+
+
+def atomic_write(path: str | os.PathLike[str], data: bytes | str) -> Path:
+    """Write ``data`` (text as UTF-8) to ``path`` atomically (:func:`atomic_path`)."""
+    raw = data.encode("utf-8") if isinstance(data, str) else data
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(raw)
+    return Path(path)
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically."""
+    return atomic_write(path, text)
+
+
+def atomic_write_json(path: str | os.PathLike[str], obj: Any, indent: int | None = 2) -> Path:
+    """Write ``obj`` as JSON (:func:`to_jsonable`: NaN as null) atomically."""
+    return atomic_write(path, json.dumps(to_jsonable(obj), indent=indent) + "\n")
+
+
+def remove_stale_temporaries(
+    *folders: str | os.PathLike[str], patterns: Sequence[str] = (f".*{TMP_MARK}*",)
+) -> list[Path]:
+    """Remove the temporaries (:func:`temporary_path`) killed runs left in ``folders`` (not
+    recursive). Safe only under the output folder's lock: then no live run writes there."""
+    removed: list[Path] = []
+    for d in folders:
+        for pat in patterns:
+            for p in Path(d).glob(pat):
+                # only names scdata gives its temporaries: never someone else's file
+                if _TMP_NAME.search(p.name) and p.is_file() and not p.is_symlink():
+                    with contextlib.suppress(OSError):
+                        p.unlink()
+                        removed.append(p)
+    return removed
+
+
+@contextlib.contextmanager
+def run_folder(
+    out: str | os.PathLike[str],
+    purpose: str,
+    log: Callable[[str], None] | None = None,
+    *,
+    clean: Sequence[str | os.PathLike[str]] = (),
+    lock: bool = True,
+) -> Iterator[Path]:
+    """Create ``out``, hold its lock for the block (unless ``lock`` is False: the caller holds
+    it) and remove stale temporaries from ``out`` and the ``clean`` folders inside it."""
+    from scdata.locking import output_lock
+
+    d = Path(out)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise OSError(e.errno, f"{d}: cannot create the output folder ({e.strerror})") from None
+    held = output_lock(d, purpose, log) if lock else contextlib.nullcontext()
+    with held:
+        remove_stale_temporaries(d, *(d / c for c in clean))
+        yield d
+
+
+# -- chunk stores ------------------------------------------------------------------------------------
+class ChunkStore:
+    """A folder of chunk results, each keyed by its start index and its own fingerprint.
+
+    A chunk ``start`` is a set of files ``chunk_<start>.<suffix>`` plus a done marker
+    ``chunk_<start>.done`` (JSON: the chunk's fingerprint, its files), written last. A chunk is
+    done only when the marker's fingerprint equals the one asked for and its files exist: a rerun
+    whose inputs changed for some chunks redoes those and keeps the rest. :meth:`prune` removes
+    chunks that are no longer part of the plan; nothing but ``chunk_*`` files of this store (and
+    temporaries) is ever removed. ``folder`` is made from ``root`` and components checked by
+    :func:`safe_component`.
+    """
+
+    PREFIX = "chunk_"
+
+    def __init__(
+        self,
+        root: str | os.PathLike[str],
+        *components: str,
+        width: int = 10,
+        clean: Sequence[str] = (),
+    ) -> None:
+        self.folder = inside(root, *components)
+        self.width = width
+        self.folder.mkdir(parents=True, exist_ok=True)
+        remove_stale_temporaries(self.folder, *(self.folder / c for c in clean))
+
+    def name(self, start: int) -> str:
+        return f"{self.PREFIX}{start:0{self.width}d}"
+
+    def path(self, start: int, suffix: str) -> Path:
+        return self.folder / f"{self.name(start)}.{suffix}"
+
+    def _marker(self, start: int) -> Path:
+        return self.path(start, "done")
+
+    def done(self, start: int, fp: str) -> bool:
+        """Whether chunk ``start`` is complete with fingerprint ``fp``."""
+        try:
+            rec = json.loads(self._marker(start).read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return False
+        if not isinstance(rec, dict) or rec.get("fingerprint") != fp:
+            return False
+        files = rec.get("files", [])
+        return isinstance(files, list) and all(
+            isinstance(s, str) and self.path(start, s).is_file() for s in files
+        )
+
+    def commit(self, start: int, fp: str, files: Mapping[str, bytes | str]) -> None:
+        """Write the chunk's files atomically, then its done marker (the commit point)."""
+        with contextlib.suppress(FileNotFoundError):
+            self._marker(start).unlink()  # a crash below must not leave old marker + new files
+        for suffix, data in files.items():
+            atomic_write(self.path(start, suffix), data)
+        atomic_write_json(self._marker(start), {"fingerprint": fp, "files": sorted(files)}, None)
+
+    def read_bytes(self, start: int, suffix: str) -> bytes:
+        return self.path(start, suffix).read_bytes()
+
+    def read_text(self, start: int, suffix: str) -> str:
+        return self.path(start, suffix).read_text(encoding="utf-8")
+
+    def _starts_on_disk(self) -> dict[int, list[Path]]:
+        out: dict[int, list[Path]] = {}
+        for p in self.folder.glob(f"{self.PREFIX}*"):
+            stem = p.name[len(self.PREFIX) :].split(".", 1)[0]
+            if stem.isdigit() and p.is_file() and not p.is_symlink():
+                out.setdefault(int(stem), []).append(p)
+        return out
+
+    def prune(self, keep: Sequence[int]) -> int:
+        """Remove the chunk files of starts not in ``keep``; returns how many chunks went."""
+        k = set(keep)
+        n = 0
+        for s, paths in self._starts_on_disk().items():
+            if s in k:
+                continue
+            n += 1
+            for p in paths:
+                with contextlib.suppress(OSError):
+                    p.unlink()
+        return n
+
+    def clear(self) -> None:
+        """Remove every chunk of this store (its own files only), keeping the folder."""
+        self.prune(())
+
+    def remove(self) -> None:
+        """Remove every chunk, then the folder itself if nothing else is left in it."""
+        self.clear()
+        with contextlib.suppress(OSError):
+            self.folder.rmdir()
+
+
+def remove_empty_dirs(root: str | os.PathLike[str], *components: str) -> None:
+    """Remove ``root/c1/.../cn`` and its parents up to (not including) ``root``, each only if
+    empty. Never removes anything that is not an empty folder."""
+    p = inside(root, *components)
+    for _ in components:
+        try:
+            p.rmdir()
+        except OSError:
+            return
+        p = p.parent
+
+
+def remove_tree_we_made(path: str | os.PathLike[str], root: str | os.PathLike[str]) -> None:
+    """``shutil.rmtree(path)`` when ``path`` is strictly inside ``root`` (after resolving links)
+    and is not a link itself; else :class:`ValueError`. For folders a run created itself."""
+    p, r = Path(path), Path(root).resolve()
+    rp = p.resolve()
+    if p.is_symlink() or rp == r or r not in rp.parents:
+        raise ValueError(f"{p}: refusing to remove a folder outside {r}")
+    shutil.rmtree(rp)
+
+
+# -- provenance ------------------------------------------------------------------------------------
+def provenance(**extra: Any) -> dict[str, Any]:
+    """What an output folder records about the run that wrote it: scdata version, command line,
+    UTC date, CPU count, Python and platform, plus ``extra`` (split sha256, adapters with their
+    arguments and fingerprints, renderer, conventions, seeds, configurations)."""
+    import platform
+
+    from scdata import __version__
+
+    rec: dict[str, Any] = {
+        "scdata_version": __version__,
+        "command": [os.path.basename(sys.argv[0]) if sys.argv else "", *sys.argv[1:]],
+        "date_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "cpu_count": os.cpu_count(),
+        "python": platform.python_version(),
+        "platform": platform.platform(terse=True),
+    }
+    rec.update(extra)
+    return to_jsonable(rec)  # type: ignore[no-any-return]
+
+
+def provenance_lines(p: Mapping[str, Any]) -> list[str]:
+    """``p`` (:func:`provenance`) as short ``key: value`` lines for the foot of a report."""
+    lines = []
+    for k, v in p.items():
+        if isinstance(v, list | dict):
+            v = json.dumps(v, sort_keys=True)
+        lines.append(f"{k}: {v}")
+    return lines
+
+
+def provenance_markdown(p: Mapping[str, Any]) -> str:
+    """The provenance block for the foot of a Markdown report."""
+    return "\n".join(["## Provenance", "", *(f"- {s}" for s in provenance_lines(p)), ""])

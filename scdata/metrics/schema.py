@@ -1,0 +1,270 @@
+"""The score row: its columns, the scoring configuration, and the row as CSV text.
+
+Row schema (:func:`score_columns`; every metric in metres / metres^2, nothing x1000):
+
+``split, sample_id, object, view, source, status, reason, kind, frame, normalization,
+n_pred, n_gt, bounds_warning``, then per grid convention ``C``:
+``jaccard_surface_C`` (the predicted points, FPS'd to ``fps_points``, voxelized into the sample's
+grid ``C`` vs the stored ``gt_surface`` grid), ``voxel_precision_surface_C``,
+``voxel_recall_surface_C``, ``empty_union_surface_C``; ``jaccard_filled_C`` (+ precision, recall,
+empty_union: grid and mesh completions only, vs ``gt_filled``; NaN otherwise, with a note in
+``reason``); ``ece_C`` (probability grids in convention ``C`` only); then ``chamfer_l1``,
+``chamfer_l2``, ``d1_mean``, ``d2_mean`` (squared, pred->gt and gt->pred), ``d1_l1_mean``,
+``d2_l1_mean`` (Euclidean), ``fscore@t``, ``precision@t``, ``recall@t`` per tau, ``hausdorff``,
+``hausdorff_p95``, and for completions with per-point confidence ``conf_auc@t`` /
+``conf_precision_all@t`` (precision-vs-confidence curve at ``confidence_tau``).
+
+``status``: ``ok``; ``missing`` (no completion: every metric NaN, never 0); ``invalid`` (the
+completion is malformed: NaN / inf points, empty, bad grid, unreadable file: NaN metrics and the
+reason); ``failed`` (an unexpected exception while scoring: NaN metrics, the exception in
+``reason``). A bad sample never stops a run.
+
+Bench rows (:func:`bench_columns`) add ``adapter`` first and ``model_s`` last. Pure: no file
+I/O here (the files: :mod:`scdata.runs.files`).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from scdata.grids import DEFAULT_CONVENTIONS, check_conventions
+
+STATUSES = ("ok", "missing", "invalid", "failed")
+STR_COLS = (
+    "split",
+    "sample_id",
+    "object",
+    "view",
+    "source",
+    "status",
+    "reason",
+    "kind",
+    "frame",
+    "normalization",
+    "bounds_warning",
+)
+INT_COLS = ("n_pred", "n_gt")
+METRIC_PREFIXES = (
+    "jaccard_",
+    "voxel_precision_",
+    "voxel_recall_",
+    "ece_",
+    "chamfer_",
+    "d1_",
+    "d2_",
+    "fscore@",
+    "precision@",
+    "recall@",
+    "hausdorff",
+    "conf_",
+)
+#: Metrics given per-object bars (with CI) in summaries and plots, when present.
+HEADLINE_PREFIXES = ("jaccard_surface_", "chamfer_l1", "fscore@0.01")
+
+
+@dataclass(frozen=True)
+class ScoreConfig:
+    """What a score means: grid conventions, F-score thresholds (metres, camera frame), FPS size
+    for surface Jaccard (``None``: all points), points sampled on mesh completions, the robust
+    Hausdorff percentile and the seed (mesh sampling). ``confidence_tau``: the distance (metres)
+    under which a point counts as precise in the confidence curve; ``calibration_bins``: bins of
+    the reliability diagram."""
+
+    conventions: tuple[str, ...] = DEFAULT_CONVENTIONS
+    taus: tuple[float, ...] = (0.005, 0.01, 0.02)
+    fps_points: int | None = 16384
+    mesh_points: int = 16384
+    hausdorff_percentile: float = 95.0
+    seed: int = 0
+    confidence_tau: float = 0.01
+    calibration_bins: int = 10
+    fps_method: str = "bucket"
+
+    def __post_init__(self) -> None:
+        if not self.conventions:
+            raise ValueError("ScoreConfig: give at least one grid convention")
+        check_conventions(self.conventions, "ScoreConfig.conventions")
+        if not self.taus or any(not (t > 0 and math.isfinite(t)) for t in self.taus):
+            raise ValueError(f"ScoreConfig: taus must be positive distances, got {self.taus}")
+        if self.fps_points is not None and self.fps_points < 1:
+            raise ValueError(f"ScoreConfig: fps_points must be >= 1 or None, got {self.fps_points}")
+        if self.mesh_points < 1:
+            raise ValueError(f"ScoreConfig: mesh_points must be >= 1, got {self.mesh_points}")
+        if not 0 <= self.hausdorff_percentile <= 100:
+            raise ValueError("ScoreConfig: hausdorff_percentile must be in [0, 100]")
+        if not (self.confidence_tau > 0 and math.isfinite(self.confidence_tau)):
+            raise ValueError(
+                f"ScoreConfig: confidence_tau must be a positive distance in metres, got "
+                f"{self.confidence_tau!r}"
+            )
+        if self.calibration_bins < 1:
+            raise ValueError(
+                f"ScoreConfig: calibration_bins must be >= 1, got {self.calibration_bins}"
+            )
+        from scdata.grids import CONVENTIONS
+
+        bad = [c for c in self.conventions if c not in CONVENTIONS]
+        if bad:
+            raise ValueError(
+                f"ScoreConfig: unknown grid conventions {bad}; known: {', '.join(CONVENTIONS)}"
+            )
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["conventions"] = list(self.conventions)
+        d["taus"] = list(self.taus)
+        d["units"] = "metres (camera frame); chamfer_l2, d1_mean, d2_mean in metres^2; no x1000"
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> ScoreConfig:
+        names = set(cls.__dataclass_fields__)
+        kw = {k: v for k, v in d.items() if k in names}
+        for k in ("conventions", "taus"):
+            if k in kw:
+                kw[k] = tuple(kw[k])
+        return cls(**kw)
+
+
+def tau_s(t: float) -> str:
+    return f"{t:g}"
+
+
+def score_columns(config: ScoreConfig) -> list[str]:
+    """The CSV columns of a row under ``config``, in order."""
+    cols = [
+        "split",
+        "sample_id",
+        "object",
+        "view",
+        "source",
+        "status",
+        "reason",
+        "kind",
+        "frame",
+        "normalization",
+        "n_pred",
+        "n_gt",
+        "bounds_warning",
+    ]
+    for c in config.conventions:
+        for occ in ("surface", "filled"):
+            cols += [
+                f"jaccard_{occ}_{c}",
+                f"voxel_precision_{occ}_{c}",
+                f"voxel_recall_{occ}_{c}",
+                f"empty_union_{occ}_{c}",
+            ]
+        cols.append(f"ece_{c}")
+    cols += ["chamfer_l1", "chamfer_l2", "d1_mean", "d2_mean", "d1_l1_mean", "d2_l1_mean"]
+    for t in config.taus:
+        cols += [f"fscore@{tau_s(t)}", f"precision@{tau_s(t)}", f"recall@{tau_s(t)}"]
+    cols += ["hausdorff", f"hausdorff_p{config.hausdorff_percentile:g}"]
+    ct = tau_s(config.confidence_tau)
+    cols += [f"conf_auc@{ct}", f"conf_precision_all@{ct}"]
+    return cols
+
+
+def empty_row(sample: Any, config: ScoreConfig) -> dict[str, Any]:
+    row: dict[str, Any] = {}
+    for c in score_columns(config):
+        if c in STR_COLS:
+            row[c] = ""
+        elif c.startswith("empty_union_"):
+            row[c] = None
+        elif c in INT_COLS:
+            row[c] = 0
+        else:
+            row[c] = float("nan")
+    row.update(
+        sample_id=sample.sample_id,
+        object=sample.object_name,
+        view=sample.view_id,
+        source=sample.object_source,
+        n_gt=len(sample.gt_points_object),
+    )
+    return row
+
+
+def bench_columns(config: ScoreConfig) -> list[str]:
+    """The bench's CSV columns: ``adapter``, the scoring columns, ``model_s`` per sample."""
+    return ["adapter", *score_columns(config), "model_s"]
+
+
+# -- CSV text (the files: scdata.runs.files) --------------------------------------------------------------------------------------
+def format_cell(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool | np.bool_):
+        return "True" if v else "False"
+    if isinstance(v, float | np.floating):
+        return repr(float(v))  # shortest round-trip repr: the CSV reads back exactly
+    return str(v)
+
+
+def rows_to_csv_text(
+    rows: Sequence[Mapping[str, Any]], columns: Sequence[str] | None = None
+) -> str:
+    cols = list(columns) if columns is not None else columns_of(rows)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+    for r in rows:
+        w.writerow([format_cell(r.get(c)) for c in cols])
+    return buf.getvalue()
+
+
+def columns_of(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    cols: list[str] = []
+    seen: set[str] = set()
+    for r in rows:
+        for k in r:
+            if k not in seen:
+                seen.add(k)
+                cols.append(k)
+    return cols
+
+
+def parse_cell(col: str, s: str) -> Any:
+    if col in STR_COLS:
+        return s
+    if col.startswith("empty_union_") or col == "valid":
+        return None if s == "" else s == "True"
+    if col in INT_COLS:
+        return int(s) if s else 0
+    try:
+        return float(s) if s != "" else float("nan")
+    except ValueError:
+        return s
+
+
+def rows_from_csv_text(text: str) -> list[dict[str, Any]]:
+    """Rows of :func:`rows_to_csv_text` text (numbers as float, flags as bool / None)."""
+    r = csv.reader(io.StringIO(text, newline=""))
+    header = next(r)
+    return [{c: parse_cell(c, v) for c, v in zip(header, line)} for line in r]
+
+
+# -- metric columns --------------------------------------------------------------------------------
+def metric_columns(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The metric columns present in ``rows`` (by :data:`METRIC_PREFIXES`), in column order."""
+    return [c for c in columns_of(rows) if c.startswith(METRIC_PREFIXES)]
+
+
+def values(rows: Sequence[Mapping[str, Any]], m: str) -> NDArray[np.float64]:
+    out = np.empty(len(rows), dtype=np.float64)
+    for i, r in enumerate(rows):
+        v = r.get(m)
+        try:
+            out[i] = float(v) if v is not None and v != "" else np.nan
+        except (TypeError, ValueError):
+            out[i] = np.nan
+    return out
