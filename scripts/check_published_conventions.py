@@ -113,9 +113,9 @@ def main() -> int:
     from scdata.camera import transform_points
     from scdata.completion import normalize
     from scdata.grids import resample_occupancy
+    from scdata.groundtruth import varley_filter
     from scdata.mesh import LoadOptions, center_point, load_mesh
     from scdata.metrics.mesh_jaccard import usn_mesh_jaccard
-    from scdata.render.groundtruth import varley_filter
     from scdata.render.pipeline import RenderConfig, render_objects, sources_from_paths
     from scdata.shard import Shard
     from scdata.voxelize import surface_voxels
