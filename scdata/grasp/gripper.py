@@ -25,6 +25,10 @@ parameter                    default      source
 ``grip_force``               50 N         chosen within the 2F-85's 20-235 N range (datasheet),
                                           near its low end, as for household objects
 ``closing_speed``            0.10 m/s     within the 2F-85's 20-150 mm/s range (datasheet)
+``finger_mass``              0.03 kg      per finger (pad and link), approximate
+``finger_armature``          0.2 kg       the finger drive's reflected inertia: without it
+                                          the light fingers chatter on stiff contacts (a
+                                          pad bounced off a 74 mm bottle every 80 ms)
 ===========================  ===========  ==================================================
 
 The model is boxes, not the 2F-85's meshes (no model is downloaded at run time): pads and
@@ -56,6 +60,7 @@ class GripperSpec:
     grip_force: float = 50.0
     closing_speed: float = 0.10
     finger_mass: float = 0.03
+    finger_armature: float = 0.2
 
     def __post_init__(self) -> None:
         vals = {
@@ -67,6 +72,7 @@ class GripperSpec:
             "grip_force": self.grip_force,
             "closing_speed": self.closing_speed,
             "finger_mass": self.finger_mass,
+            "finger_armature": self.finger_armature,
         }
         for k, v in vals.items():
             if not (math.isfinite(v) and v > 0):
@@ -154,7 +160,8 @@ def gripper_mjcf(
         fingers.append(
             f'    <body name="{name}" pos="0 0 0">\n'
             f'      <joint name="{name}" type="slide" axis="{_f(-sign)} 0 0" range="{rng}" '
-            f'limited="true" damping="{_f(spec.grip_force / spec.closing_speed)}"/>\n'
+            f'limited="true" damping="{_f(spec.grip_force / spec.closing_speed)}" '
+            f'armature="{_f(spec.finger_armature)}"/>\n'
             f'      <geom name="{name}" type="box" pos="{_f(cx)} 0 {_f(zc)}" '
             f'size="{_f(t / 2)} {_f(w / 2)} {_f(flen / 2)}" mass="{_f(spec.finger_mass)}" {geom}/>\n'
             f"    </body>\n"

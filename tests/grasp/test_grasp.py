@@ -161,3 +161,21 @@ def test_confidence_guided_ranking_prefers_confident_contacts() -> None:
     for g in plan.grasps:
         assert abs(g.rotation[1, 0]) > 0.95  # closing axis along y
         assert g.confidence == pytest.approx(0.9, abs=0.05)
+
+
+def test_wide_cylinder_held_without_finger_chatter(cache: Path) -> None:
+    """A 74 mm cylinder (just inside the opening) grasped across its diameter: with the
+    fingers' drive inertia (``finger_armature``) the pads settle on it; with bare 30 g fingers
+    they bounce off the stiff contact and are apart at the end of closing."""
+    cyl = trimesh.creation.cylinder(radius=0.037, height=0.2, sections=64)
+    body = body_of(cyl, cache, "cylinder")
+    steady, bare = GraspSimulator(body), GraspSimulator(body, GripperSpec(finger_armature=1e-9))
+    out_steady, out_bare = [], []
+    for ang in np.linspace(0.0, np.pi, 3, endpoint=False):
+        Rz = trimesh.transformations.rotation_matrix(ang, [0, 0, 1])[:3, :3]
+        x, z = Rz[:, 0], Rz[:, 1]  # closing across the axis, approach across it too
+        R = np.stack([x, np.cross(z, x), z], axis=1)
+        out_steady.append(steady.run(AT_1M, R, np.array([0.0, 0.0, 1.0])).outcome)
+        out_bare.append(bare.run(AT_1M, R, np.array([0.0, 0.0, 1.0])).outcome)
+    assert out_steady == ["success"] * 3
+    assert out_bare.count("no_contact") >= 2
