@@ -3,9 +3,12 @@ Hausdorff; 16,384-point predictions vs 16,384 ground-truth points), with 1 and 2
 straightforward implementation (Open3D point-cloud distances + numpy voxelization, one loop)
 in the same run; peak memory.
 
-    python benchmarks/bench_score.py [--objects 6] [--views 80]
+    python benchmarks/bench_score.py [--objects 6] [--views 80] [--previous REV | --no-previous]
 
-Target (issue 4): >= 110 samples/s on 2 cores.
+Target (issue 4): >= 110 samples/s on 2 cores. Then the same ``score_split`` run by this tree and
+by the previous implementation (``--previous``, default: the commit before ``scdata/jobs.py``,
+i.e. before issue 11's job engine), each in its own subprocess, alternately, best of
+``--repeats``: the ratio this / previous (issue 11: no slower, i.e. >= ~1.0 within noise).
 """
 
 from __future__ import annotations
@@ -31,6 +34,49 @@ from scdata.runs.score import score_split
 from scdata.shard import write_shard
 from scdata.splits import SplitConfig, make_splits, open_split
 from tests.splits.conftest import make_content
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _previous import default_previous, previous_checkout, run_side
+
+#: One timed score_split in a fresh interpreter, on either implementation.
+SIDE = """
+import time
+try:
+    from scdata.metrics.schema import ScoreConfig
+    from scdata.runs.completions import open_completions
+    from scdata.runs.score import score_split
+except ImportError:  # before issue 11
+    from scdata.metrics.completions import open_completions
+    from scdata.metrics.scoring import ScoreConfig, score_split
+from scdata.parallel import ExecutorSpec
+import warnings
+warnings.simplefilter("ignore")
+src = open_completions(ARGS["comp"])
+t0 = time.perf_counter()
+score_split(ARGS["split"], src, ARGS["out"], ScoreConfig(), ExecutorSpec(jobs=ARGS["jobs"]),
+            progress=False, resume=False, plots=False, chunk_size=64)
+print(json.dumps({"seconds": time.perf_counter() - t0}))
+"""
+
+
+def compare_previous(split: Path, comp: Path, root: Path, n: int, rev: str, repeats: int) -> None:
+    """This tree vs ``rev``: best samples/s of each, alternately, and their ratio."""
+    here = Path(__file__).resolve().parents[1]
+    with previous_checkout(rev) as old:
+        for jobs in (1, 2):
+            best = {"this": 0.0, "previous": 0.0}
+            for r in range(repeats):
+                for name, src_root in (("previous", old), ("this", here)):
+                    out = root / f"cmp_{name}_{jobs}_{r}"
+                    got = run_side(src_root, SIDE, {"split": str(split), "comp": str(comp),
+                                                    "out": str(out), "jobs": jobs})  # fmt: skip
+                    best[name] = max(best[name], n / got["seconds"])
+            print(
+                f"score_split, {jobs} job(s): this {best['this']:7.1f} samples/s, previous "
+                f"({rev}) {best['previous']:7.1f} samples/s -> ratio this/previous "
+                f"{best['this'] / best['previous']:.3f}"
+            )
+
 
 N_POINTS = 16384
 
@@ -87,6 +133,9 @@ def main() -> None:
     ap.add_argument("--objects", type=int, default=6)
     ap.add_argument("--views", type=int, default=80)
     ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--previous", default=None,
+                    help="git revision of the previous implementation (default: before jobs.py)")  # fmt: skip
+    ap.add_argument("--no-previous", action="store_true", help="skip the comparison")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     root = Path(tempfile.mkdtemp(prefix="bench_score_"))
@@ -126,6 +175,9 @@ def main() -> None:
         print(
             "(includes writing scores.csv and summary.json with 1000 bootstrap resamples; no plots)"
         )
+        if not args.no_previous:
+            rev = args.previous or default_previous()
+            compare_previous(split, comp, root, n, rev, args.repeats)
     finally:
         shutil.rmtree(root, ignore_errors=True)
 
