@@ -271,6 +271,12 @@ def test_score_fingerprint_only_changed_chunks(data: Path, tmp_path: Path) -> No
     n_chunks = (len(ids) + 4) // 5
     assert run(comps) == list(range(0, len(ids), 5))
     assert run(comps) == []  # unchanged: every chunk resumed
+    # a damaged chunk file (done marker intact) is redone, its samples never dropped
+    (out / ".partial" / "train_views" / "chunk_0000000005.npz").write_bytes(b"PK\x03 garbage")
+    with pytest.warns(UserWarning, match="damaged chunk"):
+        full = score_split(split, comps, tmp_path / "o", cfgs, **kw)
+    assert len(full.rows) == len(ids) and full.chunks_resumed == n_chunks - 1
+    assert run(comps) == list(range(0, len(ids), 5))  # (the finished run removed its chunks)
     changed = dict(comps)
     sid = ids[7]
     changed[sid] = Completion.from_points(sid, comps[sid].points + np.float32(0.01))  # type: ignore[operator]

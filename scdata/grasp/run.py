@@ -24,11 +24,9 @@ byte-identical results. Runs are chunked, resumable (``.partial/``) and locked l
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import json
 import math
 import os
-import shutil
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -47,6 +45,15 @@ from scdata.grasp.groundtruth import (
 )
 from scdata.grasp.planner import RANKINGS, PlannerConfig, plan_grasps, planner_rng
 from scdata.grasp.simulate import OUTCOMES, SimConfig
+from scdata.jobs import (
+    ChunkStore,
+    file_sha256,
+    fingerprint,
+    remove_empty_dirs,
+    remove_stale_temporaries,
+    safe_component,
+    to_jsonable,
+)
 from scdata.parallel import ExecutorSpec, parallel_map
 
 DEFAULT_CHUNK_SIZE = 16
@@ -132,11 +139,8 @@ class _Task:
     meshes: dict[str, MeshRef]
     no_mesh: dict[str, str]
     cache_dir: str
-    partial_dir: str
-
-
-def _chunk_file(partial: Path, start: int) -> Path:
-    return partial / f"chunk_{start:010d}.json"
+    store: ChunkStore  # the run's chunk results (scdata.jobs)
+    fingerprint: str  # of this chunk's inputs
 
 
 def _camera_points(
@@ -292,11 +296,8 @@ def _run_task(task: _Task) -> tuple[int, int]:
             t["split"] = task.split_name
         rows.append(row)
         trials.extend(tr)
-    from scdata.jobs import atomic_write_text
-
-    atomic_write_text(
-        _chunk_file(Path(task.partial_dir), task.start),
-        json.dumps({"samples": rows, "trials": trials}),
+    task.store.commit(
+        task.start, task.fingerprint, {"json": json.dumps({"samples": rows, "trials": trials})}
     )
     return task.start, len(rows)
 
@@ -382,15 +383,7 @@ def summarize_grasps(
 
 
 def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, float | np.floating):
-        return float(x) if math.isfinite(float(x)) else None
-    if isinstance(x, np.integer):
-        return int(x)
-    return x
+    return to_jsonable(x)
 
 
 def _g(v: Any, digits: int = 3) -> str:
@@ -473,17 +466,12 @@ def _completions_info(completions: Any) -> dict[str, Any]:
 def _fingerprint(
     split_path: Path, chosen: Sequence[int], comp: Mapping[str, Any], cfg: GraspConfig, chunk: int
 ) -> str:
-    st = split_path.stat()
-    d = {
-        "split": str(split_path.resolve()),
-        "size": st.st_size,
-        "mtime_ns": st.st_mtime_ns,
-        "samples": hashlib.sha256(json.dumps(list(chosen)).encode()).hexdigest(),
-        "completions": comp,
-        "config": cfg.to_dict(),
-        "chunk_size": chunk,
-    }
-    return hashlib.sha256(json.dumps(_jsonable(d), sort_keys=True).encode()).hexdigest()
+    """Everything a grasp run's results depend on (:func:`scdata.jobs.fingerprint`)."""
+    from scdata import __version__
+
+    return fingerprint(
+        "grasp", __version__, file_sha256(split_path), list(chosen), comp, cfg.to_dict(), chunk
+    )
 
 
 def _versions() -> dict[str, str]:
@@ -548,27 +536,20 @@ def grasp_split(
     cdir = str(Path(cache_dir or default_cache_dir()).resolve())
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    safe_component(split_name, f"{split_path}: the split name (attribute 'split')")
     with output_lock(out, "grasp", log):
-        for p in out.glob(".*.tmp-*"):
-            with contextlib.suppress(OSError):
-                p.unlink()
+        remove_stale_temporaries(out)
         comp_ids = set(
             completions.ids() if isinstance(completions, CompletionSource) else completions
         )
         missing = [s for s in ids if s not in comp_ids]
         info = _completions_info(completions)
-        partial = out / ".partial" / split_name
         fp = _fingerprint(split_path, chosen, info, cfg, chunk_size)
-        meta = partial / "meta.json"
-        if partial.exists():
-            old = json.loads(meta.read_text()).get("fingerprint") if meta.is_file() else None
-            if not resume or old != fp:
-                shutil.rmtree(partial)
-        partial.mkdir(parents=True, exist_ok=True)
+        # a chunk store: each chunk's fingerprint decides resume; only its own files are removed
+        store = ChunkStore(out, ".partial", split_name)
         from scdata.jobs import atomic_write_text
         from scdata.runs.files import write_rows_csv
 
-        atomic_write_text(meta, json.dumps({"fingerprint": fp}))
         # the one-off decompositions first, one task per object, so chunks only read the cache
         needed = sorted({ids_obj for ids_obj in (s.rpartition("/")[0] for s in ids)} & set(found))
         list(
@@ -577,7 +558,9 @@ def grasp_split(
             )
         )
         starts = list(range(0, n, chunk_size))
-        done = {s for s in starts if _chunk_file(partial, s).is_file()}
+        store.prune(starts if resume else ())
+        fps = {s: fingerprint(fp, s, chosen[s : s + chunk_size]) for s in starts}
+        done = {s for s in starts if store.done(s, fps[s])}
         tasks = []
         for s in starts:
             if s in done:
@@ -587,7 +570,7 @@ def grasp_split(
                 k: completions[k] for k in ids[s : s + cnt] if k in completions
             }  # fmt: skip
             tasks.append(_Task(str(split_path.resolve()), split_name, s, tuple(chosen[s : s + cnt]), comp,
-                               cfg, found, no_mesh, cdir, str(partial.resolve())))  # fmt: skip
+                               cfg, found, no_mesh, cdir, store, fps[s]))  # fmt: skip
         bar = None
         if progress:
             from tqdm import tqdm
@@ -602,7 +585,7 @@ def grasp_split(
         samples: list[dict[str, Any]] = []
         trials: list[dict[str, Any]] = []
         for s in starts:
-            d = json.loads(_chunk_file(partial, s).read_text())
+            d = json.loads(store.read_text(s, "json"))
             samples.extend(d["samples"])
             trials.extend(d["trials"])
         files: dict[str, Path] = {}
@@ -639,9 +622,8 @@ def grasp_split(
             files["figure"] = save_grasp_figure(
                 split_path, completions, samples, trials, cfg, out / "grasps.png", cfg.mesh_points
             )
-        shutil.rmtree(partial, ignore_errors=True)
-        with contextlib.suppress(OSError):
-            (out / ".partial").rmdir()
+        store.remove()
+        remove_empty_dirs(out, ".partial")
     return GraspRun(split_name, out, samples, trials, summary, files)
 
 

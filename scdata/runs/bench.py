@@ -55,6 +55,7 @@ import json
 import os
 import threading
 import time
+import zipfile
 import zlib
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -91,6 +92,7 @@ from scdata.metrics.schema import (
     rows_to_csv_text,
 )
 from scdata.parallel import ExecutorSpec, dask_client, parallel_map
+from scdata.runs.files import split_renderers
 from scdata.splits.reader import Sample, Split, open_split
 
 DEFAULT_SPLITS = ("train_views", "holdout_views", "holdout_models")
@@ -612,8 +614,12 @@ def _commit_chunk(store: ChunkStore, c0: int, fp: str, rows: list[dict[str, Any]
                           "csv": rows_to_csv_text(rows, cols)})  # fmt: skip
 
 
-def _read_chunk(store: ChunkStore, c0: int) -> tuple[list[dict[str, Any]], Timings, dict[str, Any]]:
+def _read_chunk(
+    store: ChunkStore, c0: int, expected: int | None = None
+) -> tuple[list[dict[str, Any]], Timings, dict[str, Any]]:
     rows = rows_from_csv_text(store.read_text(c0, "csv"))
+    if expected is not None and len(rows) != expected:
+        raise ValueError(f"{store.path(c0, 'csv')}: {len(rows)} rows, expected {expected}")
     with np.load(io.BytesIO(store.read_bytes(c0, "npz")), allow_pickle=False) as z:
         pooled = {k: z[k] for k in z.files}
     return rows, Timings(**json.loads(store.read_text(c0, "json"))), pooled
@@ -719,26 +725,8 @@ def bench_provenance(
         score_config=cfg.score.to_dict(),
         sampler=None if cfg.sampler is None else asdict(cfg.sampler),
         batch_timeout_s=cfg.batch_timeout_s,
-        renderer=_renderers(paths),
+        renderer=split_renderers(list(paths.values())),
     )
-
-
-def _renderers(paths: Mapping[str, Path]) -> Any:
-    """The renderer(s) recorded in the splits' manifest (None when it says nothing)."""
-    folders = {p.parent for p in paths.values()}
-    found: set[str] = set()
-    for f in folders:
-        try:
-            m = json.loads((f / "manifest.json").read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            continue
-        cfgs = [m.get("config", {})] + [
-            s.get("config", {}) for s in (m.get("shards") or {}).values() if isinstance(s, dict)
-        ]
-        for c in cfgs:
-            if isinstance(c, dict) and c.get("renderer"):
-                found.add(str(c["renderer"]))
-    return sorted(found) or None
 
 
 def _bench_locked(
@@ -879,8 +867,8 @@ def _run_one(
             part = plan.part(c0, cfg.chunk_size)
             if store.done(c0, plan.fps[c0]):
                 try:
-                    r, t, x = _read_chunk(store, c0)
-                except (OSError, ValueError, TypeError, KeyError, EOFError):  # damaged: redo it
+                    r, t, x = _read_chunk(store, c0, len(part))
+                except (OSError, ValueError, TypeError, KeyError, EOFError, zipfile.BadZipFile):
                     pass
                 else:
                     rows.extend(r)

@@ -146,3 +146,30 @@ def score_json(
         "splits": splits,
         "provenance": summary.get("provenance"),
     }
+
+
+def split_renderers(split_paths: Sequence[str | os.PathLike[str]]) -> list[str] | None:
+    """The renderers that made the shards of these splits, for the provenance: read from each
+    shard the split folder's ``manifest.json`` lists (``renderer_used`` in its config); None
+    when no shard can be read (moved, or made by an importer)."""
+    import h5py
+
+    found: set[str] = set()
+    for folder in {Path(p).parent for p in split_paths}:
+        try:
+            m = json.loads((folder / "manifest.json").read_text(encoding="utf-8"))
+            shards = [s.get("file") for s in (m.get("shards") or {}).values()]
+        except (OSError, ValueError, AttributeError):
+            continue
+        for s in shards:
+            if not isinstance(s, str):
+                continue
+            try:
+                with h5py.File(s, "r") as h:
+                    cfg = json.loads(h.attrs.get("config", "{}"))
+            except (OSError, ValueError, TypeError):
+                continue
+            r = cfg.get("renderer_used") or cfg.get("renderer") if isinstance(cfg, dict) else None
+            if r:
+                found.add(str(r))
+    return sorted(found) or None

@@ -21,6 +21,7 @@ import hashlib
 import io
 import json
 import warnings
+import zipfile
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -62,7 +63,7 @@ from scdata.metrics.schema import (
 from scdata.metrics.summary import summarize_rows
 from scdata.parallel import ExecutorSpec, parallel_map
 from scdata.runs.completions import CompletionSource
-from scdata.runs.files import write_rows_csv, write_summary
+from scdata.runs.files import split_renderers, write_rows_csv, write_summary
 from scdata.splits.reader import Split, open_split
 
 #: Samples per parallel task: each task opens the split itself and reads its chunk in one go.
@@ -139,9 +140,11 @@ def _run_chunk(task: _ChunkTask) -> tuple[int, int]:
 
 
 def _read_chunk(
-    store: ChunkStore, start: int
+    store: ChunkStore, start: int, expected: int | None = None
 ) -> tuple[list[dict[str, Any]], dict[str, NDArray[Any]]]:
     rows = rows_from_csv_text(store.read_text(start, "csv"))
+    if expected is not None and len(rows) != expected:
+        raise ValueError(f"{len(rows)} rows, expected {expected}")
     with np.load(io.BytesIO(store.read_bytes(start, "npz")), allow_pickle=False) as z:
         arrays = {k: z[k] for k in z.files}
     return rows, arrays
@@ -325,8 +328,8 @@ def _score_locked(
     arrays: list[dict[str, NDArray[Any]]] = []
     for s in starts:
         try:
-            r, a = _read_chunk(store, s)
-        except (OSError, ValueError, KeyError, EOFError) as e:  # damaged on disk: redo it here
+            r, a = _read_chunk(store, s, min(chunk_size, n - s))
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:  # damaged
             if s not in done:
                 raise
             warnings.warn(f"{store.path(s, 'csv')}: damaged chunk ({e}); scoring it again",
@@ -411,6 +414,7 @@ def score_provenance(
         conventions=list(cfg.conventions),
         seeds={"seed": cfg.seed},
         score_config=cfg.to_dict(),
+        renderer=split_renderers(list(splits.values())),
     )
 
 
