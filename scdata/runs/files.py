@@ -46,8 +46,11 @@ def _g(v: Any, digits: int = 5) -> str:
 
 def summary_markdown(summary: Mapping[str, Any]) -> str:
     """The Markdown tables of a :func:`summarize_rows` result (plus its ``run`` record, if any)."""
-    lines = ["# Scores", ""]
+    from scdata.splits.defects import Defect, header_lines
+
     run = summary.get("run")
+    warn = header_lines([Defect.from_dict(d) for d in (run or {}).get("split_defects", [])])
+    lines = ["# Scores", "", *warn, *([""] if warn else [])]
     conf = round(100 * float(summary.get("confidence", 0.95)))
     for s, e in summary.get("splits", {}).items():
         lines += [

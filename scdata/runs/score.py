@@ -22,7 +22,7 @@ import io
 import json
 import warnings
 import zipfile
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -440,10 +440,19 @@ def run_record(
         "jaccard_surface": "predicted points (FPS to fps_points) voxelized vs gt_surface",
         "jaccard_filled": "filled prediction (grid / mesh completions) vs gt_filled",
         "splits": dict(splits),
+        # a split kept --as-published: its defects, stated on top of the summary
+        "split_defects": [d.to_dict() for d in split_defects(splits.values())],
         "n_missing": len(missing),
         "n_unknown": len(unknown),
         "n_bounds_warnings": len(bounds_warnings),
     }
+
+
+def split_defects(paths: Iterable[str | Path]) -> list[Any]:
+    """The distinct recorded defects of the split files scored (:mod:`scdata.splits.defects`)."""
+    from scdata.splits.defects import defects_of, merge
+
+    return merge(*(defects_of(p) for p in paths if Path(p).is_file()))
 
 
 def split_files(path: str | Path) -> list[Path]:

@@ -26,7 +26,7 @@ def test_builtin_names() -> None:
 
 def test_builtin_demo_pins_the_demo_settings() -> None:
     """`scdata demo` renders builtin_sources(None) with RenderConfig(renderer, views=
-    DEFAULT_VIEWS, seed) and splits with SplitConfig(seed=seed) (scdata/cli/demo.py)."""
+    DEFAULT_VIEWS, seed) and splits with SplitConfig(seed=seed) (scdata/runs/demo.py)."""
     from scdata.objects import builtin_names
     from scdata.render.pipeline import RenderConfig
     from scdata.runs.demo import DEFAULT_VIEWS

@@ -221,3 +221,35 @@ def test_split_cli_as_published(
     assert "leaks 1 object(s) between train and holdout_models: b" in capsys.readouterr().out
     assert main(["info", str(out)]) == 0
     assert "leaks 1 object(s)" in capsys.readouterr().out
+
+
+def test_score_summary_states_the_defects(make_shards: ShardFactory, tmp_path: Path) -> None:
+    """A score summary built on a split kept as published says so on top (summary.md) and
+    records the defects (summary.json's run.split_defects); a clean split's says nothing."""
+    from scdata.completion import Completion
+    from scdata.metrics.schema import ScoreConfig
+    from scdata.runs.score import score_split
+    from scdata.splits.reader import open_split
+
+    shards = make_shards(names=["a", "b", "c", "d"], views=(4, 4))
+    lst = tmp_path / "usn.yaml"
+    lst.write_text("ycb_objects:\n  train_model_names: [a, b, c]\n  holdout_model_names: [d, c]\n")
+    pub, clean = tmp_path / "pub", tmp_path / "clean"
+    make_splits(shards, pub, SplitConfig(as_published=True), lst)
+    make_splits(shards, clean, SplitConfig(n_val_objects=1))
+    for folder, expect in ((pub, True), (clean, False)):
+        path = folder / "holdout_models.h5"
+        with open_split(path) as sp:
+            comps = {
+                s.sample_id: Completion.from_points(s.sample_id, s.gt_points_camera) for s in sp
+            }
+        out = tmp_path / f"scores_{folder.name}"
+        score_split(path, comps, out, ScoreConfig(fps_points=None), progress=False, n_boot=20)
+        md = (out / "summary.md").read_text()
+        run = json.loads((out / "summary.json").read_text())["run"]
+        if expect:
+            assert md.splitlines()[2].startswith("WARNING: published split kept as published")
+            assert "leaks 1 object(s) between train and holdout_models: c" in md
+            assert [d["kind"] for d in run["split_defects"]] == ["leak", "no_validation"]
+        else:
+            assert "WARNING" not in md and run["split_defects"] == []
