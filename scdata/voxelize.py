@@ -178,8 +178,9 @@ def binvox_solid(mesh: trimesh.Trimesh, dims: int = BINVOX_DIMS) -> Occupancy:
 
 
 # -- Varley's corner rule -----------------------------------------------------------------------
-#: Depth (in lattice units) beyond which a corner may be thinned to the 2^l lattice: 3 * 2^l.
-_DEPTH_FACTOR = 3.0
+#: Depth (in lattice units) beyond which a corner may be thinned to the 2^l lattice:
+#: (3/2 + sqrt(3)/2) * 2^l (the proof in CornerSet; a hair above it against rounding).
+_DEPTH_FACTOR = 1.5 + math.sqrt(3.0) / 2.0 + 1e-6
 
 
 @dataclass
@@ -190,14 +191,16 @@ class CornerSet:
     voxel ``V`` when some filled corner floors into it. Transforming all corners (millions at
     256^3) per view is wasteful: a corner deep inside the solid has filled neighbours that
     mark the same voxel. With ``d(q)`` the distance (lattice units) from ``q`` to the nearest
-    empty lattice point, level ``l(q)`` is the largest ``l <= L`` with ``d(q) > 3 * 2^l`` (0 if
+    empty lattice point, level ``l(q)`` is the largest ``l <= L`` with ``d(q) > c * 2^l``,
+    ``c = 3/2 + sqrt(3)/2`` (0 if
     none); the kept corners are those with ``q = 0 mod 2^l(q)`` on every axis. Claim: when the
     view's voxel edge ``s`` exceeds ``sqrt(3) * 2^L * h``, the kept corners mark exactly the
     voxels all corners mark. Proof, by induction from the top level down: let ``q`` be a filled
     corner in ``V`` with level ``l`` and ``m = 2^l``. ``V`` holds an axis-aligned (in ``V``'s
     frame) cube ``Q`` of edge ``m * sqrt(3) * h < s`` containing ``q``; ``Q`` contains a ball of
     radius ``m * sqrt(3) / 2`` (the covering radius of the ``m``-lattice), hence a point ``q'`` of
-    the ``m``-lattice, at distance at most ``|Q|``'s diagonal ``3m < d(q)`` from ``q``: ``q'``
+    the ``m``-lattice within ``m * sqrt(3) / 2`` of ``Q``'s centre, which is within ``Q``'s
+    half-diagonal ``3m / 2`` of ``q``: ``|q - q'| <= c * m < d(q)``, so ``q'``
     is filled. If ``l(q') <= l``, ``q'`` is on its own level's lattice and kept; otherwise
     ``l(q') > l`` and the claim for the higher level gives a kept corner in ``V``.
     """
