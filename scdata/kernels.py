@@ -45,7 +45,9 @@ def _compile() -> dict[str, Any]:
     except Exception:  # not installed, or broken on this platform: the numpy code runs
         _JIT = {}
         return _JIT
-    jit = numba.njit(cache=True, nogil=True, fastmath=False)
+    def jit(fn: Any = None, **kw: Any) -> Any:
+        opts = {"cache": True, "nogil": True, "fastmath": False, **kw}
+        return numba.njit(**opts) if fn is None else numba.njit(**opts)(fn)
 
     @jit  # type: ignore[misc]
     def voxelize(p: Any, o: Any, h: float, n0: int, n1: int, n2: int, oob: int, out: Any) -> None:
@@ -68,34 +70,38 @@ def _compile() -> dict[str, Any]:
                 continue
             out[(i * n1 + j) * n2 + k] = True
 
-    @jit  # type: ignore[misc]
-    def corner_axis(q0: float, q1: float, q2: float, M: Any, b: Any, d: int, n: int, oob: int) -> int:  # fmt: skip
+    @jit(inline="always")  # type: ignore[misc]
+    def corner_axis(q0: float, q1: float, q2: float, m0: float, m1: float, m2: float, bd: float, n: int, clip: bool) -> int:  # fmt: skip  # noqa: E501
         # One axis of voxelize._floor_corners before its mask: u = q0 M0 + q1 M1 + q2 M2 + b
         # summed left to right (b holds the +1 that makes truncation floor + 1 for u > -1),
         # clamped and truncated; the index + 1, in [-1, n + 1] ([1, n] for "clip").
-        u = q0 * M[d, 0]
-        u = u + q1 * M[d, 1]
-        u = u + q2 * M[d, 2]
-        u = u + b[d]
-        if oob == 2:
+        u = q0 * m0
+        u = u + q1 * m1
+        u = u + q2 * m2
+        u = u + bd
+        if clip:
             return int(min(max(np.floor(u), 1.0), np.float64(n)))
         return int(min(max(u, -1.0), n + 1.0))
 
     @jit  # type: ignore[misc]
-    def floor_corners(q: Any, M: Any, b: Any, n0: int, n1: int, n2: int, oob: int, out: Any) -> None:  # fmt: skip
+    def floor_corners(q: Any, M: Any, b: Any, n0: int, n1: int, n2: int, oob: int, out: Any) -> None:  # fmt: skip  # noqa: E501
         first = 1 if oob == 1 else 0
+        clip = oob == 2
+        m00, m01, m02, b0 = M[0, 0], M[0, 1], M[0, 2], b[0]
+        m10, m11, m12, b1 = M[1, 0], M[1, 1], M[1, 2], b[1]
+        m20, m21, m22, b2 = M[2, 0], M[2, 1], M[2, 2], b[2]
         for c in range(q.shape[1]):
             q0 = q[0, c]
             q1 = q[1, c]
             q2 = q[2, c]
-            i = corner_axis(q0, q1, q2, M, b, 0, n0, oob)
-            if oob != 2 and not first < i <= n0:
+            i = corner_axis(q0, q1, q2, m00, m01, m02, b0, n0, clip)
+            if not clip and not first < i <= n0:
                 continue
-            j = corner_axis(q0, q1, q2, M, b, 1, n1, oob)
-            if oob != 2 and not first < j <= n1:
+            j = corner_axis(q0, q1, q2, m10, m11, m12, b1, n1, clip)
+            if not clip and not first < j <= n1:
                 continue
-            k = corner_axis(q0, q1, q2, M, b, 2, n2, oob)
-            if oob != 2 and not first < k <= n2:
+            k = corner_axis(q0, q1, q2, m20, m21, m22, b2, n2, clip)
+            if not clip and not first < k <= n2:
                 continue
             out[((i - 1) * n1 + (j - 1)) * n2 + (k - 1)] = True
 
