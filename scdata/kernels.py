@@ -45,6 +45,7 @@ def _compile() -> dict[str, Any]:
     except Exception:  # not installed, or broken on this platform: the numpy code runs
         _JIT = {}
         return _JIT
+
     def jit(fn: Any = None, **kw: Any) -> Any:
         opts = {"cache": True, "nogil": True, "fastmath": False, **kw}
         return numba.njit(**opts) if fn is None else numba.njit(**opts)(fn)
@@ -71,7 +72,7 @@ def _compile() -> dict[str, Any]:
             out[(i * n1 + j) * n2 + k] = True
 
     @jit(inline="always")  # type: ignore[misc]
-    def corner_axis(q0: float, q1: float, q2: float, m0: float, m1: float, m2: float, bd: float, n: int, clip: bool) -> int:  # fmt: skip  # noqa: E501
+    def corner_axis(q0: float, q1: float, q2: float, m0: float, m1: float, m2: float, bd: float, n: int, clip: bool) -> int:  # fmt: skip
         # One axis of voxelize._floor_corners before its mask: u = q0 M0 + q1 M1 + q2 M2 + b
         # summed left to right (b holds the +1 that makes truncation floor + 1 for u > -1),
         # clamped and truncated; the index + 1, in [-1, n + 1] ([1, n] for "clip").
@@ -84,7 +85,7 @@ def _compile() -> dict[str, Any]:
         return int(min(max(u, -1.0), n + 1.0))
 
     @jit  # type: ignore[misc]
-    def floor_corners(q: Any, M: Any, b: Any, n0: int, n1: int, n2: int, oob: int, out: Any) -> None:  # fmt: skip  # noqa: E501
+    def floor_corners(q: Any, M: Any, b: Any, n0: int, n1: int, n2: int, oob: int, out: Any) -> None:  # fmt: skip
         first = 1 if oob == 1 else 0
         clip = oob == 2
         m00, m01, m02, b0 = M[0, 0], M[0, 1], M[0, 2], b[0]
