@@ -370,7 +370,7 @@ color:#222;max-width:1500px;margin:0 auto;padding:0.8em clamp(0.6em,2.5vw,2em)}
 h1{font-size:clamp(1.35em,4.5vw,2em)}h2{font-size:clamp(1.15em,3.5vw,1.5em)}
 h3{font-size:1.02em;margin:1.4em 0 0.4em}
 p{overflow-wrap:anywhere;max-width:75em}
-.tbl{overflow-x:auto;max-width:100%;margin:0.4em 0 0.3em;border:1px solid #ddd;
+.tbl{overflow-x:auto;width:fit-content;max-width:100%;margin:0.4em 0 0.3em;border:1px solid #ddd;
 -webkit-overflow-scrolling:touch}
 table{border-collapse:collapse;font-size:0.85em;font-variant-numeric:tabular-nums}
 th,td{border:1px solid #ccc;padding:3px 8px;text-align:right;white-space:nowrap}

@@ -119,6 +119,7 @@ _CONTROLS = """<div class="viewer" id="scv">
 <option value="distance">distance to ground truth</option></select></label>
 <button type="button" id="scv-cam">camera view</button>
 <button type="button" id="scv-side">side view</button>
+<button type="button" id="scv-obl">oblique</button>
 </div>
 <div id="scv-scores" class="note"></div>
 <div id="scv-plot" class="plot"></div>
@@ -140,8 +141,9 @@ _SCRIPT = r"""(function () {
   var el = function (id) { return document.getElementById(id); };
   var mSel = el('scv-model'), sSel = el('scv-sample'), plot = el('scv-plot');
   D.models.forEach(function (m, i) { mSel.add(new Option(m.name, i)); });
-  var eyeCam = {x: 0, y: -1.9, z: 0.15}, eyeSide = {x: 1.9, y: 0, z: 0.15};
-  var eye = eyeCam;
+  var eyeCam = {x: 0, y: -1.9, z: 0.15}, eyeSide = {x: 1.9, y: 0, z: 0.15},
+      eyeOblique = {x: 1.1, y: -1.5, z: 0.7};
+  var eye = eyeOblique;  // starts oblique: the completed back is in sight
   function fillSamples() { var m = D.models[+mSel.value]; sSel.innerHTML = '';
     m.samples.forEach(function (s, i) { sSel.add(new Option(s.role + ': ' + s.sample, i)); }); }
   function draw() {
@@ -180,6 +182,7 @@ _SCRIPT = r"""(function () {
     function (id) { el(id).onchange = draw; });
   el('scv-cam').onclick = function () { eye = eyeCam; draw(); };
   el('scv-side').onclick = function () { eye = eyeSide; draw(); };
+  el('scv-obl').onclick = function () { eye = eyeOblique; draw(); };
   // start on the first model that is not the partial input itself
   for (var k = 0; k < D.models.length; k++) {
     if (D.models[k].name !== 'partial') { mSel.value = k; break; } }
