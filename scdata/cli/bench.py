@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from scdata.cli.common import add_executor_args, die, executor_from_args
+from scdata.cli.logs import info
 from scdata.jobs import to_jsonable
 
 
@@ -183,4 +184,4 @@ def _list_adapters() -> int:
 
 
 def say(m: str) -> None:
-    print(m, file=sys.stderr)
+    info(m)

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from typing import Any
 
 from scdata.cli.common import die
+from scdata.cli.logs import info
 
 
 def add_parser(subparsers: Any) -> None:
@@ -62,5 +62,5 @@ def run(args: argparse.Namespace) -> int:
     print(f"A = {res.label_a}, B = {res.label_b}; differences A - B")
     for line in comparison_lines(res):
         print(line)
-    print(f"wrote {res.files['md']}", file=sys.stderr)
+    info(f"wrote {res.files['md']}")
     return 0

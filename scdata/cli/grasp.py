@@ -4,11 +4,11 @@ completion, execute on the ground truth in MuJoCo): samples.csv, trials.csv, sum
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
 
 from scdata.cli.common import add_executor_args, die, executor_from_args
+from scdata.cli.logs import info
 
 
 def add_parser(subparsers: Any) -> None:
@@ -78,7 +78,7 @@ def add_parser(subparsers: Any) -> None:
 
 
 def _say(message: str) -> None:
-    print(message, file=sys.stderr)
+    info(message)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -137,5 +137,5 @@ def run(args: argparse.Namespace) -> int:
         return die(str(e))
     except OSError as e:  # LockError, unwritable folder, full disk
         return die(e.strerror if e.filename is None and e.strerror else str(e))
-    print(f"wrote {out}", file=sys.stderr)
+    info(f"wrote {out}")
     return 0

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from scdata.cli.common import add_executor_args, die, executor_from_args
+from scdata.cli.logs import info
 from scdata.jobs import to_jsonable
 from scdata.runs.files import headline_lines, score_json
 
@@ -132,11 +133,11 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(to_jsonable(score_json(summary, out, problems)), indent=2))
     else:
         print(headline_lines(summary))
-    print(f"wrote {out / 'scores.csv'}, {out / 'summary.md'}", file=sys.stderr)
+    info(f"wrote {out / 'scores.csv'}, {out / 'summary.md'}")
     for pr in problems:
         print(f"scdata: error: {pr}", file=sys.stderr)
     return 1 if problems else 0
 
 
 def say(message: str) -> None:
-    print(message, file=sys.stderr)
+    info(message)

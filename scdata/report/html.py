@@ -310,7 +310,7 @@ def data_tables(result: Any) -> list[Table]:
         ["limit / seed", f"{cfg.limit or 'whole splits'} / {cfg.seed}"],
         ["score config", json.dumps(_jsonable(cfg.score.to_dict()), sort_keys=True)],
     ]
-    prov_t = Table("Provenance", ["what", "value"], prov)
+    prov_t = Table("Versions and score configuration", ["what", "value"], prov)
     return [split_t, defect_t, prov_t]
 
 
