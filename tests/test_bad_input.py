@@ -627,6 +627,76 @@ def _replace(path: str, data: Any) -> Callable[[h5py.File], None]:
     return e
 
 
+def _bomb(path: str, shape: tuple[int, ...], dtype: Any) -> Callable[[h5py.File], None]:
+    """Replace ``path`` by a dataset that declares ``shape`` but stores nothing (chunked,
+    compressed, never written: it reads as fill value, gigabytes from a small file)."""
+
+    def e(f: h5py.File) -> None:
+        del f[path]
+        f.create_dataset(
+            path, shape=shape, dtype=dtype, chunks=(1024, *shape[1:]), compression="gzip"
+        )
+
+    return e
+
+
+def _reshape(f: h5py.File, path: str, cols: int) -> None:
+    a = np.asarray(f[path][()])
+    del f[path]
+    f.create_dataset(path, data=np.zeros((a.shape[0], cols), a.dtype))
+
+
+def _retype(f: h5py.File, path: str, dtype: Any) -> None:
+    a = np.asarray(f[path][()])
+    del f[path]
+    f.create_dataset(path, data=a.astype(dtype))
+
+
+def _fill(f: h5py.File, path: str, value: Any) -> None:
+    ds = f[path]
+    a = np.asarray(ds[()])
+    a[...] = value
+    ds[...] = a
+
+
+def _soft(path: str, target: str) -> Callable[[h5py.File], None]:
+    def e(f: h5py.File) -> None:
+        del f[path]
+        f[path] = h5py.SoftLink(target)
+
+    return e
+
+
+def _external(path: str, d: Path) -> Callable[[h5py.File], None]:
+    """``path`` becomes an external link into a file next to it holding the same values."""
+
+    def e(f: h5py.File) -> None:
+        other = d / "elsewhere.h5"
+        with h5py.File(other, "w") as g:
+            g.create_dataset("x", data=np.asarray(f[path][()]))
+        del f[path]
+        f[path] = h5py.ExternalLink(str(other), "/x")
+
+    return e
+
+
+def _external_storage(path: str, d: Path) -> Callable[[h5py.File], None]:
+    def e(f: h5py.File) -> None:
+        a = np.ascontiguousarray(np.asarray(f[path][()]))
+        raw = d / "raw.bin"
+        raw.write_bytes(a.tobytes())
+        del f[path]
+        f.create_dataset(path, shape=a.shape, dtype=a.dtype, external=[(str(raw), 0, a.nbytes)])
+
+    return e
+
+
+def _empty_first_gt(f: h5py.File) -> None:
+    go = np.asarray(f["objects/gt_offsets"][()])
+    go[1] = 0
+    f["objects/gt_offsets"][...] = go
+
+
 def _bytes_to_h5(d: Path) -> Path:
     p = d / "junk.h5"
     p.write_bytes(b"\x89HDF\r\n\x1a\njunk junk" * 20)
@@ -741,6 +811,132 @@ SHARDS: list[Bad] = [
         _shard_variant(_attr("config", "{not json")),
     ),
     Bad(
+        "shard_declared_size_bomb",
+        "shard",
+        "/partial/points declared (3e8, 3) in a small file (never written: fill value)",
+        r"declares shape|offsets",
+        _shard_variant(_bomb("partial/points", (300_000_000, 3), np.float32)),
+    ),
+    Bad(
+        "shard_points_shape_changed",
+        "shard",
+        "/partial/points reshaped to (N, 4)",
+        r"corrupt|shape",
+        _shard_variant(lambda f: _reshape(f, "partial/points", 4)),
+    ),
+    Bad(
+        "shard_points_int_dtype",
+        "shard",
+        "/partial/points stored as int8",
+        r"corrupt|dtype",
+        _shard_variant(lambda f: _retype(f, "partial/points", np.int8)),
+    ),
+    Bad(
+        "shard_grid_shape_2d",
+        "shard",
+        "a grid convention's shape attribute [40, 40] (2-D)",
+        r"grid shape",
+        _shard_variant(lambda f: f["grids/varley"].attrs.__setitem__("shape", [40, 40])),
+    ),
+    Bad(
+        "shard_grid_shape_huge",
+        "shard",
+        "a grid shape of 100000^3",
+        r"grid shape",
+        _shard_variant(lambda f: f["grids/varley"].attrs.__setitem__("shape", [10**5] * 3)),
+    ),
+    Bad(
+        "shard_voxel_size_zero",
+        "shard",
+        "grid voxel size 0 for placed grids",
+        r"voxel_size",
+        _shard_variant(lambda f: _fill(f, "grids/hyperpcr/voxel_size", 0.0)),
+    ),
+    Bad(
+        "shard_voxel_size_negative",
+        "shard",
+        "grid voxel size -0.01",
+        r"voxel_size",
+        _shard_variant(lambda f: _fill(f, "grids/varley/voxel_size", -0.01)),
+    ),
+    Bad(
+        "shard_gt_nan",
+        "shard",
+        "NaN in the ground-truth surface points",
+        r"NaN|finite",
+        _shard_variant(lambda f: _fill(f, "object/surface_points", np.nan)),
+    ),
+    Bad(
+        "shard_gt_empty",
+        "shard",
+        "an empty (0, 3) ground truth",
+        r"empty",
+        _shard_variant(_replace("object/surface_points", np.zeros((0, 3), np.float32))),
+    ),
+    Bad(
+        "shard_gt_external_link",
+        "shard",
+        "the ground truth behind an HDF5 external link",
+        r"external link",
+        lambda d: _shard_variant(_external("object/surface_points", d))(d),
+    ),
+    Bad(
+        "shard_soft_link",
+        "shard",
+        "/partial/points as a soft link to another dataset",
+        r"soft link",
+        _shard_variant(_soft("partial/points", "/object/surface_points")),
+    ),
+    Bad(
+        "shard_external_storage",
+        "shard",
+        "a dataset whose raw data lives in an external file",
+        r"external files",
+        lambda d: _shard_variant(_external_storage("object/surface_normals", d))(d),
+    ),
+    Bad(
+        "shard_n_points_mismatch",
+        "shard",
+        "/views/n_points disagreeing with the offsets",
+        r"n_points",
+        _shard_variant(lambda f: _fill(f, "views/n_points", 7)),
+    ),
+    Bad(
+        "shard_pose_nan",
+        "shard",
+        "NaN in /views/camera_from_object",
+        r"camera_from_object",
+        _shard_variant(lambda f: _fill(f, "views/camera_from_object", np.nan)),
+    ),
+    Bad(
+        "shard_points_nan",
+        "shard",
+        "NaN partial points",
+        r"not finite|NaN",
+        _shard_variant(lambda f: _fill(f, "partial/points", np.nan)),
+    ),
+    Bad(
+        "shard_occupancy_spec_junk",
+        "shard",
+        "/object/occupancy spec attribute not JSON",
+        r"occupancy",
+        _shard_variant(lambda f: f["object/occupancy"].attrs.__setitem__("spec", "{bad")),
+    ),
+    Bad(
+        "shard_intrinsics_negative",
+        "shard",
+        "fx = -1 in /camera",
+        r"intrinsics",
+        _shard_variant(lambda f: f["camera"].attrs.__setitem__("fx", -1.0)),
+    ),
+    Bad(
+        "shard_grid_rows_wrong_width",
+        "shard",
+        "grid rows of 100 bytes for a 40^3 grid",
+        r"shape|corrupt",
+        _shard_variant(_replace("grids/varley/gt_filled", np.zeros((7, 100), np.uint8))),
+    ),
+    Bad(
         "split_truncated",
         "split",
         "a split file cut in half",
@@ -805,6 +1001,99 @@ SHARDS: list[Bad] = [
         lambda d: _split_variant(
             _replace("objects/intrinsics", np.array(["x"] * 8, dtype=h5py.string_dtype()))
         )(d),
+    ),
+    Bad(
+        "split_declared_size_bomb",
+        "split",
+        "/partial/points declared (3e8, 3), never written",
+        r"declares shape|offsets",
+        lambda d: _split_variant(_bomb("partial/points", (300_000_000, 3), np.float32))(d),
+    ),
+    Bad(
+        "split_n_samples_lies",
+        "split",
+        "n_samples attribute larger than the tables",
+        r"corrupt",
+        lambda d: _split_variant(_attr("n_samples", 10**6))(d),
+    ),
+    Bad(
+        "split_object_index_out_of_range",
+        "split",
+        "a sample pointing at object 99",
+        r"object_index",
+        lambda d: _split_variant(lambda f: _fill(f, "samples/object_index", 99))(d),
+    ),
+    Bad(
+        "split_gt_nan",
+        "split",
+        "NaN ground truth",
+        r"NaN|finite",
+        lambda d: _split_variant(lambda f: _fill(f, "objects/surface_points", np.nan))(d),
+    ),
+    Bad(
+        "split_gt_empty_object",
+        "split",
+        "an object with no ground-truth points (gt_offsets repeat)",
+        r"no ground-truth|gt_offsets",
+        lambda d: _split_variant(_empty_first_gt)(d),
+    ),
+    Bad(
+        "split_gt_external_link",
+        "split",
+        "/objects/surface_points behind an external link",
+        r"external link",
+        lambda d: _split_variant(_external("objects/surface_points", d))(d),
+    ),
+    Bad(
+        "split_soft_link",
+        "split",
+        "/partial/points as a soft link",
+        r"soft link",
+        lambda d: _split_variant(_soft("partial/points", "/objects/surface_points"))(d),
+    ),
+    Bad(
+        "split_grid_shape_2d",
+        "split",
+        "a 2-D grid shape attribute",
+        r"grid shape",
+        lambda d: _split_variant(lambda f: f["grids/varley"].attrs.__setitem__("shape", [40, 40]))(
+            d
+        ),
+    ),
+    Bad(
+        "split_voxel_size_zero",
+        "split",
+        "voxel size 0",
+        r"voxel_size",
+        lambda d: _split_variant(lambda f: _fill(f, "grids/hyperpcr/voxel_size", 0.0))(d),
+    ),
+    Bad(
+        "split_offsets_decreasing",
+        "split",
+        "a decreasing offset table",
+        r"offsets",
+        lambda d: _split_variant(lambda f: _fill(f, "samples/offsets", 5))(d),
+    ),
+    Bad(
+        "split_points_nan",
+        "split",
+        "NaN partial points",
+        r"NaN|infinite",
+        lambda d: _split_variant(lambda f: _fill(f, "partial/points", np.nan))(d),
+    ),
+    Bad(
+        "split_intrinsics_nan",
+        "split",
+        "NaN intrinsics",
+        r"corrupt|fx",
+        lambda d: _split_variant(lambda f: _fill(f, "objects/intrinsics", np.nan))(d),
+    ),
+    Bad(
+        "split_points_dtype_changed",
+        "split",
+        "/partial/points as int16",
+        r"dtype|corrupt",
+        lambda d: _split_variant(lambda f: _retype(f, "partial/points", np.int16))(d),
     ),
 ]
 
@@ -878,7 +1167,7 @@ COMPLETIONS: list[Bad] = [
 BAD_INPUTS: list[Bad] = MESHES + CLOUDS + POSES + IMPORT_ONLY + LISTS + SHARDS + COMPLETIONS
 
 
-def test_at_least_fifty_kinds() -> None:
+def test_at_least_fifty_table_kinds() -> None:
     names = [b.name for b in BAD_INPUTS]
     assert len(set(names)) == len(names)
     assert len(BAD_INPUTS) >= 50, len(BAD_INPUTS)
@@ -1059,6 +1348,11 @@ def test_bad_shard(tmp_path: Path, bad: Bad, good: dict[str, Path]) -> None:
     assert p.name in str(ei2.value) and "also in" not in str(ei2.value), str(ei2.value)
     assert listing(out) == []
     assert isinstance(direct, ShardError)
+    # and verify reports it, naming the file (damage verify passed used to surface later)
+    from scdata.splits.inspect import verify
+
+    probs = verify(p)
+    assert probs and names_file(str(probs[0]), p), probs
 
 
 @pytest.mark.parametrize(
@@ -1077,6 +1371,11 @@ def test_bad_split_file(tmp_path: Path, bad: Bad, good: dict[str, Path]) -> None
             sp.close()
     msg = str(ei.value)
     assert names_file(msg, p) and re.search(bad.expected, msg), msg
+    from scdata.splits.inspect import verify
+
+    if bad.name != "split_wrong_format":  # a good shard: verify checks it as one
+        probs = verify(p)
+        assert probs and names_file(str(probs[0]), p), probs
 
 
 @pytest.mark.parametrize("bad", COMPLETIONS, ids=ids(COMPLETIONS))
@@ -1179,3 +1478,1097 @@ def test_no_unpickling_anywhere() -> None:
             if re.search(r"\bpickle\.loads?\(|allow_pickle=True", line):
                 offenders.append(f"{f.relative_to(ROOT)}:{i}: {line.strip()}")
     assert offenders == []
+
+
+# =============================================================================================
+# More families (issue 12): each case is a hostile input and the checks on what scdata does
+# with it: the exit code, the message naming the argument or file, and nothing written or
+# replaced. ``CASES`` + ``BAD_INPUTS`` is the whole sweep; see test_at_least_150_kinds.
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    family: (
+        str  # cli | manifest | ownership | mesh_units | completion_size | archive | fetch | links
+    )
+    what: str
+    run: Callable[[Path, dict[str, Path], pytest.CaptureFixture[str]], None]
+
+
+def _cli(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
+    """``scdata ARGV`` in this process: (exit code, stdout, stderr). A traceback fails the test."""
+    from scdata.cli.main import main
+
+    capsys.readouterr()
+    try:
+        rc = main(argv)
+    except SystemExit as e:  # argparse
+        rc = int(e.code or 0)
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+TINY = ["--renderer", "raycast", "--occupancy-resolution", "16", "--surface-points", "256"]
+
+
+def _render_arg(flag: list[str], expect: str, views: str = "every:240") -> Callable[..., None]:
+    """``scdata render --builtin --objects mug`` with a nonsense flag: exit 2, the message
+    matches ``expect``, nothing rendered, no output folder made."""
+
+    def run(tmp: Path, good: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
+        out = tmp / "out"
+        argv = ["render", "--builtin", "--objects", "mug", "--out", str(out), "--no-progress"]
+        argv += [*TINY, "--views", views, *flag]
+        rc, so, se = _cli(argv, capsys)
+        assert rc == 2, (rc, so, se)
+        assert re.search(expect, se, re.IGNORECASE), se
+        assert "Traceback" not in se and listing(out) == []
+
+    return run
+
+
+def _score_arg(flag: list[str], expect: str) -> Callable[..., None]:
+    def run(tmp: Path, good: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
+        out = tmp / "scores"
+        comp = tmp / "c.npz"
+        np.savez(comp, **{"obj0__0_0_0": np.ones((4, 3), np.float32)})
+        argv = ["score", str(good["split"] / "train_views.h5"), str(comp), "--out", str(out)]
+        rc, so, se = _cli([*argv, "--frame", "camera", "--no-progress", *flag], capsys)
+        assert rc == 2, (rc, so, se)
+        assert re.search(expect, se, re.IGNORECASE), se
+        assert "Traceback" not in se and listing(out) == []
+
+    return run
+
+
+def _split_arg(flag: list[str], expect: str) -> Callable[..., None]:
+    def run(tmp: Path, good: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
+        out = tmp / "split"
+        rc, so, se = _cli(["split", str(good["shards"]), "--out", str(out), *flag], capsys)
+        assert rc != 0, (rc, so, se)
+        assert re.search(expect, se, re.IGNORECASE), se
+        assert "Traceback" not in se and listing(out) == []
+
+    return run
+
+
+CLI_CASES: list[Case] = (
+    [
+        Case(
+            f"cli_render_{name}",
+            "cli",
+            f"render {' '.join(flag) or views}",
+            _render_arg(flag, exp, views),
+        )
+        for name, flag, exp, views in [
+            ("views_first_negative", [], r"first:N takes N in 1\.\.726", "first:-5"),
+            ("views_first_zero", [], r"first:N takes N in 1\.\.726", "first:0"),
+            ("views_first_too_many", [], r"first:N takes N in 1\.\.726", "first:1000"),
+            ("views_every_zero", [], r"every:K takes K", "every:0"),
+            ("views_every_negative", [], r"every:K takes K", "every:-3"),
+            ("views_grid_zero", [], r"positive number of radians", "grid:0"),
+            ("views_grid_negative", [], r"positive number of radians", "grid:-0.6"),
+            ("views_grid_nan", [], r"positive number of radians", "grid:nan"),
+            ("views_grid_tiny_step", [], r"limit of 20,000.*SCDATA_MAX_VIEWS", "grid:1e-4"),
+            ("views_so3_huge", [], r"limit of 20,000.*SCDATA_MAX_VIEWS", "so3:200000000"),
+            ("views_so3_zero", [], r"n must be positive", "so3:0"),
+            ("views_so3_not_int", [], r"bad view-set spec", "so3:many"),
+            ("views_unknown_kind", [], r"bad view-set spec", "spiral:5"),
+            (
+                "scale_negative",
+                ["--scale", "-1"],
+                r"scale must be a positive.*inside out",
+                "every:240",
+            ),
+            ("scale_zero", ["--scale", "0"], r"scale must be a positive", "every:240"),
+            ("scale_nan", ["--scale", "nan"], r"scale must be a positive", "every:240"),
+            ("scale_inf", ["--scale", "inf"], r"scale must be a positive", "every:240"),
+            (
+                "dropout_negative",
+                ["--noise", "--dropout", "-1"],
+                r"dropout must be a probability",
+                "every:240",
+            ),
+            (
+                "dropout_above_one",
+                ["--noise", "--dropout", "1.5"],
+                r"dropout must be a probability",
+                "every:240",
+            ),
+            (
+                "dropout_nan",
+                ["--noise", "--dropout", "nan"],
+                r"dropout must be a probability",
+                "every:240",
+            ),
+            ("dropout_without_noise", ["--dropout", "0.3"], r"add --noise", "every:240"),
+            (
+                "occupancy_resolution_huge",
+                ["--occupancy-resolution", "50000"],
+                r"limit of 512.*SCDATA_MAX_OCCUPANCY_RESOLUTION",
+                "every:240",
+            ),
+            (
+                "occupancy_resolution_zero",
+                ["--occupancy-resolution", "0"],
+                r"occupancy resolution must be >= 8",
+                "every:240",
+            ),
+            (
+                "surface_points_zero",
+                ["--surface-points", "0"],
+                r"surface points must be >= 1",
+                "every:240",
+            ),
+            (
+                "surface_points_huge",
+                ["--surface-points", "1000000000"],
+                r"limit of 1,000,000",
+                "every:240",
+            ),
+            ("conventions_comma", ["--conventions", ","], r"conventions", "every:240"),
+            ("conventions_unknown", ["--conventions", "varley,bogus"], r"bogus", "every:240"),
+            (
+                "builtin_objects_typo",
+                ["--objects", "mugg"],
+                r"unknown built-in objects \['mugg'\]",
+                "every:240",
+            ),
+        ]
+    ]
+    + [
+        Case(f"cli_score_{name}", "cli", f"score {' '.join(flag)}", _score_arg(flag, exp))
+        for name, flag, exp in [
+            (
+                "confidence_tau_negative",
+                ["--confidence-tau", "-1"],
+                r"confidence_tau must be a positive",
+            ),
+            (
+                "confidence_tau_nan",
+                ["--confidence-tau", "nan"],
+                r"confidence_tau must be a positive",
+            ),
+            (
+                "confidence_tau_zero",
+                ["--confidence-tau", "0"],
+                r"confidence_tau must be a positive",
+            ),
+            (
+                "confidence_tau_inf",
+                ["--confidence-tau", "inf"],
+                r"confidence_tau must be a positive",
+            ),
+            ("conventions_comma", ["--conventions", ","], r"convention"),
+            ("conventions_unknown", ["--conventions", "nope"], r"nope"),
+            ("taus_negative", ["--taus", "-0.01"], r"taus must be positive"),
+        ]
+    ]
+    + [
+        Case(f"cli_split_{name}", "cli", f"split {' '.join(flag)}", _split_arg(flag, exp))
+        for name, flag, exp in [
+            ("holdout_fraction_two", ["--holdout-fraction", "2"], r"holdout_fraction must be in"),
+            (
+                "train_view_fraction_negative",
+                ["--train-view-fraction", "-0.5"],
+                r"train_view_fraction",
+            ),
+            ("val_objects_negative", ["--val-objects", "-1"], r"n_val_objects"),
+        ]
+    ]
+)
+
+
+def _jobs_capped(tmp: Path, good: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
+    import os
+
+    from scdata.parallel import ExecutorSpec, parallel_map
+
+    old = os.environ.get("SCDATA_MAX_JOBS")
+    os.environ["SCDATA_MAX_JOBS"] = "2"
+    try:
+        capsys.readouterr()
+        got = sorted(parallel_map(abs, [-1, -2, -3], ExecutorSpec(jobs=10000)))
+    finally:
+        if old is None:
+            del os.environ["SCDATA_MAX_JOBS"]
+        else:
+            os.environ["SCDATA_MAX_JOBS"] = old
+    assert got == [1, 2, 3]
+    assert "-j 10000 capped to 2" in capsys.readouterr().err
+
+
+CLI_CASES.append(Case("cli_jobs_10000", "cli", "-j 10000: capped, with a message", _jobs_capped))
+
+
+# -- hand-edited manifest.json: verify and info give a clear error, never a traceback ---------
+def _manifest_case(edit: Callable[[dict[str, Any]], Any], expect: str) -> Callable[..., None]:
+    def run(tmp: Path, good: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
+        import shutil
+
+        d = tmp / "split"
+        shutil.copytree(good["split"], d)
+        mpath = d / "manifest.json"
+        m = json.loads(mpath.read_text())
+        new = edit(m)
+        if isinstance(new, bytes):
+            mpath.write_bytes(new)
+        else:
+            mpath.write_text(json.dumps(m if new is None else new))
+        for verb in ("verify", "info"):
+            rc, so, se = _cli([verb, str(d)], capsys)
+            assert rc == 1, (verb, rc, so, se)
+            assert "Traceback" not in se and "manifest.json" in (so + se), (verb, so, se)
+            assert re.search(expect, so + se), (verb, so, se)
+        # the split files themselves are untouched and still open
+        with open_split(d / "train_views.h5") as sp:
+            assert len(sp) > 0
+
+    return run
+
+
+def _set(path: list[str], value: Any) -> Callable[[dict[str, Any]], None]:
+    def e(m: dict[str, Any]) -> None:
+        cur: Any = m
+        for k in path[:-1]:
+            cur = cur[k]
+        cur[path[-1]] = value
+
+    return e
+
+
+MANIFEST_CASES: list[Case] = [
+    Case(f"manifest_{name}", "manifest", what, _manifest_case(edit, exp))
+    for name, what, edit, exp in [
+        ("a_list", "manifest.json holding a JSON list", lambda m: [1, 2], r"not an object"),
+        (
+            "not_json",
+            "manifest.json cut mid-way",
+            lambda m: json.dumps(m)[:40].encode(),
+            r"not JSON",
+        ),
+        (
+            "not_utf8",
+            "manifest.json with a Latin-1 byte",
+            lambda m: b'{"format": "caf\xe9"}',
+            r"UTF-8",
+        ),
+        (
+            "splits_a_list",
+            "'splits' as a list",
+            _set(["splits"], ["train_views"]),
+            r"'splits' is not an object",
+        ),
+        (
+            "file_escapes",
+            "splits.val.file = ../../etc/passwd",
+            _set(["splits", "val", "file"], "../../etc/passwd"),
+            r"file must be 'val\.h5'",
+        ),
+        (
+            "file_absolute",
+            "splits.val.file = /etc/passwd",
+            _set(["splits", "val", "file"], "/etc/passwd"),
+            r"file must be 'val\.h5'",
+        ),
+        (
+            "file_missing",
+            "a split entry without 'file'",
+            lambda m: (m["splits"]["val"].pop("file"), None)[1],
+            r"file must be",
+        ),
+        (
+            "n_samples_string",
+            "n_samples as a string",
+            _set(["splits", "val", "n_samples"], "many"),
+            r"not an integer",
+        ),
+        (
+            "unknown_split",
+            "a split the protocol does not have",
+            _set(["splits", "test"], {"file": "test.h5"}),
+            r"unknown split 'test'",
+        ),
+        (
+            "lists_escape",
+            "lists naming a path outside",
+            _set(["lists"], {"../x": "0"}),
+            r"'lists' must map",
+        ),
+        (
+            "excluded_list",
+            "'excluded' as a list",
+            _set(["excluded"], ["a"]),
+            r"'excluded' is not an object",
+        ),
+        (
+            "format_other",
+            "another tool's manifest",
+            _set(["format"], "other-tool"),
+            r"not a split manifest",
+        ),
+    ]
+]
+
+
+# -- render and split never replace or delete a file they did not write ----------------------
+def _user_bytes(p: Path) -> bytes:
+    p.write_bytes(b"my notes, not a shard\n" * 10)
+    return p.read_bytes()
+
+
+def _hdf5_other(p: Path) -> bytes:
+    with h5py.File(p, "w") as f:
+        f.create_dataset("mine", data=np.arange(10))
+    return p.read_bytes()
+
+
+def _split_file_named_like(p: Path) -> bytes:
+    p.write_bytes(GOOD_SPLIT.read_bytes())
+    return p.read_bytes()
+
+
+def _symlink_to_user_file(p: Path) -> bytes:
+    target = p.parent.parent / "elsewhere.txt"
+    target.write_bytes(b"precious")
+    p.symlink_to(target)
+    return b"precious"
+
+
+def _render_over(make: Callable[[Path], bytes], expect: str) -> Callable[..., None]:
+    """A file ``obj0.h5`` that scdata did not write sits in ``render --out``: refused, named,
+    unchanged (the other objects still render); ``--force`` replaces it."""
+
+    def run(tmp: Path, good: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
+        out = tmp / "out"
+        out.mkdir()
+        victim = out / "obj0.h5"
+        before = make(victim)
+        meshes = tmp / "m"
+        meshes.mkdir()
+        for n in ("obj0.ply", "obj1.ply"):
+            (meshes / n).write_bytes((good["meshes"] / n).read_bytes())
+        s = render_objects(sources_from_paths([meshes]), out, CFG, progress=False)
+        assert [r.status for r in s.results] == ["failed", "done"], s.text()
+        err = s.results[0].error or ""
+        assert str(victim) in err and re.search(expect, err) and "--force" in err, err
+        target = victim.resolve() if victim.is_symlink() else victim
+        assert target.read_bytes() == before
+        s = render_objects(sources_from_paths([meshes]), out, CFG, progress=False, force=True)
+        assert [r.status for r in s.results] == ["done", "done"], s.text()
+        with Shard(victim):
+            pass
+        if target != victim:
+            assert target.read_bytes() == before  # --force replaced the link, not its target
+
+    return run
+
+
+def _split_over(name: str, make: Callable[[Path], bytes], expect: str) -> Callable[..., None]:
+    """A file named like a split output that scdata did not write: split stops before writing
+    anything, names it, leaves it as it was; ``--force`` replaces it."""
+
+    def run(tmp: Path, good: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
+        out = tmp / "split"
+        out.mkdir()
+        victim = out / name
+        before = make(victim)
+        rc, so, se = _cli(
+            ["split", str(good["shards"]), "--out", str(out), "--val-objects", "1"], capsys
+        )
+        assert rc == 1 and str(victim) in se and re.search(expect, se) and "--force" in se, se
+        assert victim.read_bytes() == before
+        assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == [name]
+        rc, _so, se = _cli(
+            ["split", str(good["shards"]), "--out", str(out), "--val-objects", "1", "--force"],
+            capsys,
+        )
+        assert rc == 0, se
+        assert victim.read_bytes() != before
+
+    return run
+
+
+def _split_over_shard_folder(
+    tmp: Path, good: dict[str, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``split --out`` = the shard folder, which holds a shard of an object named ``val``."""
+    import shutil
+
+    d = tmp / "shards"
+    shutil.copytree(good["shards"], d)
+    val = d / "val.h5"
+    shutil.copy(d / "obj3.h5", val)
+    with h5py.File(val, "r+") as f:
+        f.attrs["object_name"] = "val"
+        f.attrs["mesh_sha256"] = "0" * 64  # another object, not a duplicate of obj3
+    before = val.read_bytes()
+    rc, _so, se = _cli(["split", str(d), "--out", str(d), "--val-objects", "1"], capsys)
+    assert rc == 1 and str(val) in se and "is an scdata shard" in se, se
+    assert val.read_bytes() == before and not (d / "manifest.json").exists()
+
+
+def _render_keeps_foreign_tmp(
+    tmp: Path, good: dict[str, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A user's ``notes.h5.tmp-old`` in ``render --out`` is not a temporary scdata made."""
+    out = tmp / "out"
+    out.mkdir()
+    keep = out / "notes.h5.tmp-old"
+    keep.write_bytes(b"mine")
+    meshes = tmp / "m"
+    meshes.mkdir()
+    (meshes / "obj1.ply").write_bytes((good["meshes"] / "obj1.ply").read_bytes())
+    s = render_objects(sources_from_paths([meshes]), out, CFG, progress=False)
+    assert len(s.done) == 1 and keep.read_bytes() == b"mine"
+
+
+def _manifest_user(p: Path) -> bytes:
+    p.write_text('{"my": "own manifest"}')
+    return p.read_bytes()
+
+
+def _yaml_user(p: Path) -> bytes:
+    p.write_text("my: own yaml\n")
+    return p.read_bytes()
+
+
+OWNERSHIP_CASES: list[Case] = [
+    Case(
+        "own_render_user_file",
+        "ownership",
+        "a user's text file named obj0.h5",
+        _render_over(_user_bytes, r"not a shard written by scdata"),
+    ),
+    Case(
+        "own_render_other_hdf5",
+        "ownership",
+        "another tool's HDF5 file named obj0.h5",
+        _render_over(_hdf5_other, r"not a shard written by scdata"),
+    ),
+    Case(
+        "own_render_split_file",
+        "ownership",
+        "a split file named obj0.h5",
+        _render_over(_split_file_named_like, r"not a shard written by scdata"),
+    ),
+    Case(
+        "own_render_symlink",
+        "ownership",
+        "obj0.h5 a symlink to a user's file",
+        _render_over(_symlink_to_user_file, r"not a shard written by scdata"),
+    ),
+    Case(
+        "own_render_foreign_tmp",
+        "ownership",
+        "a user's file named like a temporary",
+        _render_keeps_foreign_tmp,
+    ),
+    Case(
+        "own_split_user_val",
+        "ownership",
+        "a user's val.h5 in split --out",
+        _split_over("val.h5", _user_bytes, r"not a split file written by scdata"),
+    ),
+    Case(
+        "own_split_other_hdf5",
+        "ownership",
+        "another tool's HDF5 named holdout_models.h5",
+        _split_over("holdout_models.h5", _hdf5_other, r"not a split file written by scdata"),
+    ),
+    Case(
+        "own_split_user_manifest",
+        "ownership",
+        "a user's manifest.json",
+        _split_over("manifest.json", _manifest_user, r"not a split manifest written by scdata"),
+    ),
+    Case(
+        "own_split_user_yaml",
+        "ownership",
+        "a user's split.yaml (no manifest lists it)",
+        _split_over("split.yaml", _yaml_user, r"no scdata manifest lists it"),
+    ),
+    Case(
+        "own_split_user_json",
+        "ownership",
+        "a user's split.json",
+        _split_over("split.json", _manifest_user, r"no scdata manifest lists it"),
+    ),
+    Case(
+        "own_split_into_shard_folder",
+        "ownership",
+        "split --out = the shards, one named val",
+        _split_over_shard_folder,
+    ),
+]
+
+
+# -- mesh units and sizes: a camera inside the object, millimetres, empty views -------------
+def _box_file(tmp: Path, name: str, extents: tuple[float, float, float]) -> Path:
+    m = tmp / "m"
+    m.mkdir(exist_ok=True)
+    p = m / name
+    trimesh.creation.box(extents).export(p)
+    return p
+
+
+def _refused_size(
+    extents: tuple[float, float, float], expect: str, scale: float = 1.0
+) -> Callable[..., None]:
+    def run(tmp: Path, good: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
+        from scdata.mesh import LoadOptions
+
+        p = _box_file(tmp, "thing.ply", extents)
+        from dataclasses import replace
+
+        cfg = replace(CFG, load=LoadOptions(scale=scale))
+        s = render_objects(sources_from_paths([p]), tmp / "out", cfg, progress=False)
+        assert [r.status for r in s.results] == ["failed"], s.text()
+        err = s.results[0].error or ""
+        assert p.name in err and re.search(expect, err), err
+        assert listing(tmp / "out") == []
+
+    return run
+
+
+def _warned_size(extents: tuple[float, float, float], expect: str) -> Callable[..., None]:
+    def run(tmp: Path, good: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
+        p = _box_file(tmp, "thing.ply", extents)
+        s = render_objects(sources_from_paths([p]), tmp / "out", CFG, progress=False)
+        assert [r.status for r in s.results] == ["done"], s.text()
+        assert any(re.search(expect, w) for w in s.results[0].warnings), s.results[0].warnings
+        assert "WARNING" in s.text() and p.name in s.text()
+
+    return run
+
+
+def _nonutf8_name(tmp: Path, good: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
+    """A valid mesh whose file name holds a byte that is not UTF-8 is rendered, its name
+    escaped (``caf\\xe9``) in the shard, the summary and the object name."""
+    import os
+
+    m = tmp / "m"
+    m.mkdir()
+    p = Path(os.fsdecode(bytes(m) + b"/caf\xe9.ply"))
+    p.write_bytes((good["meshes"] / "obj1.ply").read_bytes())
+    s = render_objects(sources_from_paths([m]), tmp / "out", CFG, progress=False)
+    assert [r.status for r in s.results] == ["done"], s.text()
+    assert s.results[0].name == "caf\\xe9"
+    s.text().encode("utf-8")  # printable
+    with Shard(tmp / "out" / "caf\\xe9.h5") as sh:
+        assert sh.object_name == "caf\\xe9" and "caf\\xe9.ply" in str(sh._f.attrs["mesh_path"])
+
+
+MESH_UNIT_CASES: list[Case] = [
+    Case(
+        "units_millimetres",
+        "mesh_units",
+        "a 120 mm box saved in millimetres",
+        _refused_size(
+            (120.0, 80.0, 50.0), r"camera would be inside.*--scale 0\.001 makes it 12\.0 cm"
+        ),
+    ),
+    Case(
+        "units_centimetres",
+        "mesh_units",
+        "a 30 cm box saved in centimetres",
+        _refused_size((30.0, 20.0, 10.0), r"--scale 0\.01 makes it 30\.0 cm"),
+    ),
+    Case(
+        "units_camera_inside",
+        "mesh_units",
+        "a 6 m box (the camera at 1 m is inside)",
+        _refused_size((6.0, 6.0, 6.0), r"camera would be inside or clipping"),
+    ),
+    Case(
+        "units_scale_makes_it_huge",
+        "mesh_units",
+        "--scale 100 on a 12 cm object",
+        _refused_size((0.12, 0.08, 0.05), r"camera would be inside", scale=100.0),
+    ),
+    Case(
+        "units_large_warning",
+        "mesh_units",
+        "a 0.8 m box: rendered with a warning",
+        _warned_size((0.8, 0.3, 0.3), r"large for a tabletop object"),
+    ),
+    Case(
+        "units_tiny_warning",
+        "mesh_units",
+        "a 4 mm box: rendered with a warning",
+        _warned_size((0.004, 0.004, 0.004), r"mm across.*in metres"),
+    ),
+    Case(
+        "units_every_view_empty",
+        "mesh_units",
+        "a 0.2 mm speck: every view empty",
+        _refused_size((0.0002, 0.0002, 0.0002), r"every one of the \d+ views is empty"),
+    ),
+    Case("units_nonutf8_file_name", "mesh_units", "a file name with a Latin-1 byte", _nonutf8_name),
+]
+
+
+# -- completion files that declare more than they hold -----------------------------------------
+def _npz_with_header(p: Path, key: str, shape: tuple[int, ...]) -> None:
+    """An .npz whose member ``key``'s .npy header declares ``shape`` (float32) over a few bytes
+    (next to a good points member for the same sample, when ``key`` is a suffix member)."""
+    import io
+    import zipfile
+
+    buf = io.BytesIO()
+    np.lib.format.write_array_header_1_0(
+        buf, {"descr": "<f4", "fortran_order": False, "shape": shape}
+    )
+    buf.write(b"\0" * 1200)
+    with zipfile.ZipFile(p, "w", zipfile.ZIP_DEFLATED) as z:
+        if key.endswith("__confidence"):
+            good = io.BytesIO()
+            np.save(good, np.ones((10, 3), np.float32))
+            z.writestr(f"{key.removesuffix('__confidence')}.npy", good.getvalue())
+        z.writestr(f"{key}.npy", buf.getvalue())
+
+
+def _completion_case(build: Callable[[Path], Path], expect: str) -> Callable[..., None]:
+    def run(tmp: Path, good: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
+        from scdata.metrics.completions import CompletionError, CompletionSource
+
+        p = build(tmp)
+        with pytest.raises(CompletionError) as ei:
+            src = CompletionSource(p)
+            for sid in src.ids():
+                src.get(sid)
+        msg = str(ei.value)
+        assert names_file(msg, p) and re.search(expect, msg), msg
+
+    return run
+
+
+def _npz_bomb(key: str, shape: tuple[int, ...]) -> Callable[[Path], Path]:
+    def b(d: Path) -> Path:
+        p = d / "c.npz"
+        _npz_with_header(p, key, shape)
+        return p
+
+    return b
+
+
+def _h5_completion(edit: Callable[[h5py.File, Path], None]) -> Callable[[Path], Path]:
+    def b(d: Path) -> Path:
+        p = d / "c.h5"
+        with h5py.File(p, "w") as f:
+            f.create_dataset("obj0/0_0_0/points", data=np.ones((10, 3), np.float32))
+            edit(f, d)
+        return p
+
+    return b
+
+
+def _h5_bomb(f: h5py.File, d: Path) -> None:
+    f.create_dataset(
+        "obj0/0_0_1/points",
+        shape=(40_000_000, 3),
+        dtype=np.float32,
+        chunks=(4096, 3),
+        compression="gzip",
+    )
+
+
+def _h5_ext(f: h5py.File, d: Path) -> None:
+    with h5py.File(d / "other.h5", "w") as g:
+        g.create_dataset("p", data=np.ones((5, 3), np.float32))
+    f["obj0/0_0_1/points"] = h5py.ExternalLink(str(d / "other.h5"), "/p")
+
+
+def _h5_soft(f: h5py.File, d: Path) -> None:
+    f["obj0/0_0_1/points"] = h5py.SoftLink("/obj0/0_0_0/points")
+
+
+def _h5_fifo(f: h5py.File, d: Path) -> None:
+    import os
+
+    os.mkfifo(d / "pipe.h5")
+    f["obj0/0_0_1"] = h5py.ExternalLink(str(d / "pipe.h5"), "/x")
+
+
+def _h5_external_raw(f: h5py.File, d: Path) -> None:
+    (d / "raw.bin").write_bytes(np.ones((5, 3), np.float32).tobytes())
+    f.create_dataset(
+        "obj0/0_0_1/points", shape=(5, 3), dtype=np.float32, external=[(str(d / "raw.bin"), 0, 60)]
+    )
+
+
+def _npy_bomb(d: Path) -> Path:
+    p = d / "c.npy"
+    with open(p, "wb") as fh:
+        np.lib.format.write_array_header_1_0(
+            fh, {"descr": "<f4", "fortran_order": False, "shape": (40_000_000, 3)}
+        )
+        fh.write(b"\0" * 100)
+    return p
+
+
+def _npy_case(tmp: Path, good: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
+    from scdata.metrics.completions import CompletionError, read_completion_file
+
+    p = _npy_bomb(tmp)
+    with pytest.raises(CompletionError, match=r"limit of 5,000,000 points") as ei:
+        read_completion_file(p, "obj0/0_0_0")
+    assert names_file(str(ei.value), p)
+
+
+COMPLETION_SIZE_CASES: list[Case] = [
+    Case(
+        "csize_npz_40M_points",
+        "completion_size",
+        "a small npz declaring 40 M points",
+        _completion_case(_npz_bomb("obj0__0_0_0", (40_000_000, 3)), r"limit of 5,000,000 points"),
+    ),
+    Case(
+        "csize_npz_huge_confidence",
+        "completion_size",
+        "an npz confidence member declaring 1e9 values",
+        _completion_case(_npz_bomb("obj0__0_0_0__confidence", (10**9,)), r"limit of 5,000,000|key"),
+    ),
+    Case(
+        "csize_npz_huge_grid",
+        "completion_size",
+        "a 3000^3 grid member",
+        _completion_case(_npz_bomb("obj0__0_0_0", (3000, 3000, 3000)), r"limit of 5,000,000"),
+    ),
+    Case(
+        "csize_npz_mesh_vertices",
+        "completion_size",
+        "mesh vertices declaring 1e8 rows",
+        _completion_case(_npz_bomb("obj0__0_0_0__vertices", (10**8, 3)), r"limit of 5,000,000|key"),
+    ),
+    Case(
+        "csize_npy_40M_points",
+        "completion_size",
+        "a per-sample .npy declaring 40 M points",
+        _npy_case,
+    ),
+    Case(
+        "csize_h5_unwritten_40M",
+        "completion_size",
+        "an HDF5 completion declaring (4e7, 3), never written",
+        _completion_case(_h5_completion(_h5_bomb), r"declares shape|limit"),
+    ),
+    Case(
+        "links_h5_completion_external",
+        "links",
+        "a completion behind an external link",
+        _completion_case(_h5_completion(_h5_ext), r"external link"),
+    ),
+    Case(
+        "links_h5_completion_soft",
+        "links",
+        "a completion that is a soft link",
+        _completion_case(_h5_completion(_h5_soft), r"soft link"),
+    ),
+    Case(
+        "links_h5_completion_fifo",
+        "links",
+        "an external link to a FIFO (used to hang score)",
+        _completion_case(_h5_completion(_h5_fifo), r"external link"),
+    ),
+    Case(
+        "links_h5_completion_external_raw",
+        "links",
+        "points stored in an external raw file",
+        _completion_case(_h5_completion(_h5_external_raw), r"external files"),
+    ),
+]
+
+
+def _split_fifo(tmp: Path, good: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
+    """A split file whose ground truth is an external link to a FIFO: ``verify``, ``info`` and
+    ``score`` refuse it at once (a reader following the link would block forever). Run as
+    subprocesses with a timeout so a regression fails instead of hanging the suite."""
+    import os
+    import subprocess
+    import sys
+
+    p = tmp / "train_views.h5"
+    p.write_bytes(GOOD_SPLIT.read_bytes())
+    os.mkfifo(tmp / "fifo.h5")
+    with h5py.File(p, "r+") as f:
+        del f["objects/surface_points"]
+        f["objects/surface_points"] = h5py.ExternalLink(str(tmp / "fifo.h5"), "/x")
+    comp = tmp / "c.npz"
+    np.savez(comp, **{"obj0__0_0_0": np.ones((4, 3), np.float32)})
+    for argv in (
+        ["verify", str(p)],
+        ["score", str(p), str(comp), "--out", str(tmp / "s"), "--no-progress", "--frame", "camera"],
+    ):
+        r = subprocess.run(
+            [sys.executable, "-m", "scdata.cli.main", *argv],
+            capture_output=True, text=True, timeout=120, cwd=ROOT,
+        )  # fmt: skip
+        assert r.returncode != 0 and "external link" in (r.stdout + r.stderr), (
+            argv,
+            r.stdout,
+            r.stderr,
+        )
+        assert "Traceback" not in r.stderr
+    assert listing(tmp / "s") == []
+
+
+LINK_CASES: list[Case] = [
+    Case("links_split_gt_fifo", "links", "a split's ground truth linked to a FIFO", _split_fifo),
+]
+
+
+# -- archives and downloads: every size has a limit, every wait a deadline -------------------
+class _env:
+    """Set environment variables for a block (the limits of scdata.limits read them)."""
+
+    def __init__(self, **kv: str) -> None:
+        self.kv = kv
+        self.old: dict[str, str | None] = {}
+
+    def __enter__(self) -> None:
+        import os
+
+        for k, v in self.kv.items():
+            self.old[k] = os.environ.get(k)
+            os.environ[k] = v
+
+    def __exit__(self, *exc: object) -> None:
+        import os
+
+        for k, v in self.old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _tgz(p: Path, members: list[tuple[str, bytes]]) -> Path:
+    import io
+    import tarfile
+
+    with tarfile.open(p, "w:gz") as tf:
+        for name, data in members:
+            ti = tarfile.TarInfo(name)
+            ti.size = len(data)
+            tf.addfile(ti, io.BytesIO(data))
+    return p
+
+
+def _archive_refused(build: Callable[[Path], Path], expect: str, **env: str) -> Callable[..., None]:
+    def run(tmp: Path, good: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
+        from scdata.fetch import UnsafeArchiveError, safe_extract
+
+        a = build(tmp)
+        dest = tmp / "dest"
+        with _env(**env), pytest.raises(UnsafeArchiveError) as ei:
+            safe_extract(a, dest)
+        msg = str(ei.value)
+        assert str(a) in msg and re.search(expect, msg), msg
+        assert listing(dest) == []  # nothing extracted
+
+    return run
+
+
+def _gzip_bomb(d: Path) -> Path:
+    return _tgz(d / "bomb.tgz", [("x/zeros.bin", b"\0" * (4 << 20))])
+
+
+def _many_members(d: Path) -> Path:
+    return _tgz(d / "many.tgz", [(f"x/f{i}.obj", b"v 0 0 0\n" * 2000) for i in range(100)])
+
+
+def _zip_bomb(d: Path) -> Path:
+    import zipfile
+
+    p = d / "bomb.zip"
+    with zipfile.ZipFile(p, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("x/zeros.bin", b"\0" * (4 << 20))
+    return p
+
+
+def _sparse_member(d: Path) -> Path:
+    import shutil
+    import subprocess
+
+    tar = shutil.which("tar")
+    if tar is None:
+        pytest.skip("GNU tar is needed to make a sparse member")
+    src = d / "srcdir"
+    src.mkdir()
+    with open(src / "huge.bin", "wb") as f:
+        f.truncate(50 << 30)  # 50 GB apparent, no blocks
+    p = d / "sparse.tgz"
+    r = subprocess.run([tar, "-cSzf", str(p), "-C", str(src), "huge.bin"], capture_output=True)
+    if r.returncode != 0:
+        pytest.skip(f"tar cannot write sparse members here: {r.stderr!r}")
+    (src / "huge.bin").unlink()
+    return p
+
+
+ARCHIVE_CASES: list[Case] = [
+    Case(
+        "archive_gzip_bomb",
+        "archive",
+        "a tgz expanding 4 MB of zeros past a 1 MB budget",
+        _archive_refused(
+            _gzip_bomb, r"would extract to .* above the limit", SCDATA_MAX_EXTRACT_BYTES="1000000"
+        ),
+    ),
+    Case(
+        "archive_many_members",
+        "archive",
+        "100 members summing past the budget",
+        _archive_refused(
+            _many_members,
+            r"would extract to .* above the limit",
+            SCDATA_MAX_EXTRACT_BYTES="1000000",
+        ),
+    ),
+    Case(
+        "archive_zip_bomb",
+        "archive",
+        "a zip expanding past the budget",
+        _archive_refused(
+            _zip_bomb, r"would extract to .* above the limit", SCDATA_MAX_EXTRACT_BYTES="1000000"
+        ),
+    ),
+    Case(
+        "archive_sparse_50GB",
+        "archive",
+        "a sparse member of 50 GB apparent size",
+        _archive_refused(_sparse_member, r"sparse file|above the limit"),
+    ),
+]
+
+
+class _SlowServer:
+    """A loopback HTTP server with hostile behaviours: ``trickle`` (one byte per 0.2 s),
+    ``huge`` (announces more than the limit), ``endless`` (no length, never stops)."""
+
+    def __init__(self) -> None:
+        import http.server
+        import threading
+        import time
+
+        class H(http.server.BaseHTTPRequestHandler):
+            def log_message(self, *a: object) -> None:
+                pass
+
+            def do_GET(self) -> None:
+                try:
+                    if self.path == "/trickle":
+                        self.send_response(200)
+                        self.send_header("Content-Length", "1000")
+                        self.end_headers()
+                        for _ in range(1000):
+                            self.wfile.write(b"x")
+                            self.wfile.flush()
+                            time.sleep(0.2)
+                    elif self.path == "/huge":
+                        self.send_response(200)
+                        self.send_header("Content-Length", str(10**12))
+                        self.end_headers()
+                        self.wfile.write(b"x" * 10)
+                    elif self.path == "/endless":
+                        self.send_response(200)
+                        self.end_headers()
+                        for _ in range(10_000):
+                            self.wfile.write(b"y" * 4096)
+                    self.close_connection = True
+                except OSError:
+                    pass  # the client gave up: good
+
+        self.httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), H)
+        self.httpd.daemon_threads = True
+        self.url = f"http://127.0.0.1:{self.httpd.server_address[1]}"
+        threading.Thread(target=self.httpd.serve_forever, daemon=True).start()
+
+    def close(self) -> None:
+        self.httpd.shutdown()
+        self.httpd.server_close()
+
+
+def _fetch_case(path: str, expect: str, keep_part: bool, **env: str) -> Callable[..., None]:
+    def run(tmp: Path, good: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
+        from scdata.fetch import FetchError, download
+
+        srv = _SlowServer()
+        dest = tmp / "a.tgz"
+        try:
+            with _env(**env), pytest.raises(FetchError) as ei:
+                download(f"{srv.url}{path}", dest, progress=False, timeout=10)
+        finally:
+            srv.close()
+        msg = str(ei.value)
+        assert path in msg and re.search(expect, msg), msg
+        assert not dest.exists()  # nothing with the final name
+        part = dest.with_name(dest.name + ".part")
+        assert part.exists() == keep_part
+        if keep_part:
+            assert part.stat().st_size > 0  # what arrived is kept for the rerun to resume
+
+    return run
+
+
+FETCH_CASES: list[Case] = [
+    Case(
+        "fetch_trickle_deadline",
+        "fetch",
+        "a server sending one byte per 0.2 s",
+        _fetch_case(
+            "/trickle", r"longer than its deadline \(1 s", True, SCDATA_MAX_FETCH_SECONDS="1"
+        ),
+    ),
+    Case(
+        "fetch_announces_too_much",
+        "fetch",
+        "Content-Length of 1 TB",
+        _fetch_case("/huge", r"announces .* above the limit", False),
+    ),
+    Case(
+        "fetch_endless_stream",
+        "fetch",
+        "a response with no length that never ends",
+        _fetch_case(
+            "/endless", r"more than 100,000 bytes", True, SCDATA_MAX_DOWNLOAD_BYTES="100000"
+        ),
+    ),
+]
+
+
+CASES: list[Case] = (
+    CLI_CASES
+    + MANIFEST_CASES
+    + OWNERSHIP_CASES
+    + MESH_UNIT_CASES
+    + COMPLETION_SIZE_CASES
+    + LINK_CASES
+    + ARCHIVE_CASES
+    + FETCH_CASES
+)
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
+def test_hostile_case(
+    tmp_path: Path, case: Case, good: dict[str, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    case.run(tmp_path, good, capsys)
+
+
+def kinds_per_family() -> dict[str, int]:
+    """How many kinds of hostile input the sweep tries, per family (README, issue report)."""
+    from collections import Counter
+
+    c: Counter[str] = Counter(b.category for b in BAD_INPUTS)
+    c.update(x.family for x in CASES)
+    return dict(sorted(c.items()))
+
+
+def test_at_least_150_kinds() -> None:
+    names = [b.name for b in BAD_INPUTS] + [c.name for c in CASES]
+    assert len(set(names)) == len(names)
+    fam = kinds_per_family()
+    assert sum(fam.values()) >= 150, fam
+    assert all(n >= 1 for n in fam.values()), fam

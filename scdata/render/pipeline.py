@@ -275,11 +275,12 @@ def check_object_size(mesh: Any, name: str, config: RenderConfig) -> list[str]:
     extent = float((v.max(axis=0) - v.min(axis=0)).max())
     reach = float(np.linalg.norm(v, axis=1).max())  # views rotate the object about its origin
     dist = float(np.linalg.norm(config.camera_position))
-    hint = ""
-    for unit, s in _UNIT_GUESSES:
-        if 0.02 <= extent * s <= WARN_EXTENT_M:
-            hint = f"; if the mesh is in {unit}, --scale {s:g} makes it {extent * s * 100:.1f} cm"
-            break
+    fits = [
+        f"in {unit}, --scale {s:g} makes it {extent * s * 100:.1f} cm"
+        for unit, s in _UNIT_GUESSES
+        if 0.02 <= extent * s <= WARN_EXTENT_M
+    ]
+    hint = f"; if the mesh is {' / '.join(fits)}" if fits else ""
     if reach >= dist - config.intrinsics.znear:
         raise MeshError(
             f"{name}: the object is {extent:.3g} m across and reaches {reach:.3g} m from its "

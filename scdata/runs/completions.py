@@ -231,6 +231,7 @@ def _npz_member_shape(z: Any, key: str) -> tuple[int, ...]:
 def load_npy(path: str | os.PathLike[str]) -> NDArray[Any]:
     """``np.load(path, allow_pickle=False)`` with errors that name the file."""
     p = Path(path)
+    shape: Any = None
     try:
         with open(p, "rb") as fh:
             version = np.lib.format.read_magic(fh)
@@ -238,9 +239,10 @@ def load_npy(path: str | os.PathLike[str]) -> NDArray[Any]:
                 shape, _, _ = np.lib.format.read_array_header_1_0(fh)
             else:
                 shape, _, _ = np.lib.format.read_array_header_2_0(fh)
-        check_declared_size(tuple(shape), str(p))
     except (ValueError, OSError, EOFError):
         pass  # np.load below names the problem
+    if shape is not None:
+        check_declared_size(tuple(shape), str(p))
     try:
         return np.asarray(np.load(p, allow_pickle=False))
     except ValueError as e:

@@ -241,6 +241,10 @@ def read_block(
             vids = s.view_ids
             offs = np.asarray(raw["partial/offsets"][()], np.int64)
             allpts = np.asarray(raw["partial/points"][()], np.float32)
+            if not np.isfinite(allpts).all():
+                raise ShardError(
+                    f"{path}: corrupt shard: /partial/points holds NaN or infinite values"
+                )
             counts = offs[pos + 1] - offs[pos]
             pts = (
                 np.concatenate([allpts[offs[v] : offs[v + 1]] for v in pos])
