@@ -1874,7 +1874,7 @@ def _split_over(name: str, make: Callable[[Path], bytes], expect: str) -> Callab
         out.mkdir()
         victim = out / name
         before = make(victim)
-        rc, so, se = _cli(
+        rc, _so, se = _cli(
             ["split", str(good["shards"]), "--out", str(out), "--val-objects", "1"], capsys
         )
         assert rc == 1 and str(victim) in se and re.search(expect, se) and "--force" in se, se
