@@ -1987,13 +1987,13 @@ OWNERSHIP_CASES: list[Case] = [
         "own_split_user_yaml",
         "ownership",
         "a user's split.yaml (no manifest lists it)",
-        _split_over("split.yaml", _yaml_user, r"no scdata manifest lists it"),
+        _split_over("split.yaml", _yaml_user, r"no scdata manifest or split file here"),
     ),
     Case(
         "own_split_user_json",
         "ownership",
         "a user's split.json",
-        _split_over("split.json", _manifest_user, r"no scdata manifest lists it"),
+        _split_over("split.json", _manifest_user, r"no scdata manifest or split file here"),
     ),
     Case(
         "own_split_into_shard_folder",

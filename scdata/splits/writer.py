@@ -650,7 +650,8 @@ def _write_splits_locked(
 def refuse_foreign_outputs(out: Path) -> None:
     """Raise :class:`SplitError` if a file a split run would replace in ``out`` was not
     written by one: split files must say ``format=scdata-split``, ``manifest.json`` must be an
-    scdata split manifest, and ``split.json`` / ``split.yaml`` must be listed by it."""
+    scdata split manifest, and ``split.json`` / ``split.yaml`` must be listed by it or lie next
+    to scdata split files (a run killed among its renames leaves no manifest)."""
     manifest = out / MANIFEST_NAME
     listed: set[str] = set()
     if manifest.exists() or manifest.is_symlink():
@@ -662,6 +663,7 @@ def refuse_foreign_outputs(out: Path) -> None:
             _refuse(manifest, "is not a split manifest written by scdata")
         lists = m.get("lists")
         listed = set(lists) if isinstance(lists, dict) else set()
+    ours = 0  # split files of an earlier run here (a run killed among its renames has no manifest)
     for split in SPLITS:
         p = out / split_filename(split)
         if not (p.exists() or p.is_symlink()):
@@ -675,10 +677,11 @@ def refuse_foreign_outputs(out: Path) -> None:
                 "an scdata shard" if fmt == "scdata-shard" else "not a split file written by scdata"
             )
             _refuse(p, f"is {what}")
+        ours += 1
     for name in ("split.json", "split.yaml"):
         p = out / name
-        if (p.exists() or p.is_symlink()) and name not in listed:
-            _refuse(p, "was not written by a split run (no scdata manifest lists it)")
+        if p.is_symlink() or (p.exists() and name not in listed and not ours):
+            _refuse(p, "was not written by a split run (no scdata manifest or split file here)")
 
 
 def _refuse(p: Path, why: str) -> None:
