@@ -2299,6 +2299,7 @@ def _split_fifo(tmp: Path, good: dict[str, Path], capsys: pytest.CaptureFixture[
     np.savez(comp, **{"obj0__0_0_0": np.ones((4, 3), np.float32)})
     for argv in (
         ["verify", str(p)],
+        ["info", str(p)],
         ["score", str(p), str(comp), "--out", str(tmp / "s"), "--no-progress", "--frame", "camera"],
     ):
         r = subprocess.run(

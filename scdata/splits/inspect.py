@@ -152,6 +152,7 @@ def info(path: str | os.PathLike[str]) -> dict[str, Any]:
 
 def _split_file_info(p: Path) -> dict[str, Any]:
     with h5py.File(p, "r") as f:
+        check_h5_file(f, p, "split file")  # H5LayoutError (a ValueError) names the file
         a = f.attrs
         flags: dict[str, Any] = {}
         if "samples/flags/varley_pass" in f:
