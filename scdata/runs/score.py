@@ -140,11 +140,16 @@ def _run_chunk(task: _ChunkTask) -> tuple[int, int]:
 
 
 def _read_chunk(
-    store: ChunkStore, start: int, expected: int | None = None
+    store: ChunkStore, start: int, expected: Sequence[str] | None = None
 ) -> tuple[list[dict[str, Any]], dict[str, NDArray[Any]]]:
-    rows = rows_from_csv_text(store.read_text(start, "csv"))
-    if expected is not None and len(rows) != expected:
-        raise ValueError(f"{len(rows)} rows, expected {expected}")
+    """A committed chunk's rows and pooled arrays; ``ValueError`` when it is damaged: rows
+    other than the ``expected`` sample ids in order (cut short, reordered, emptied)."""
+    try:
+        rows = rows_from_csv_text(store.read_text(start, "csv"))
+    except StopIteration:  # not even a header
+        raise ValueError("empty CSV") from None
+    if expected is not None and [str(r.get("sample_id")) for r in rows] != list(expected):
+        raise ValueError(f"{len(rows)} rows that are not the chunk's {len(expected)} samples")
     with np.load(io.BytesIO(store.read_bytes(start, "npz")), allow_pickle=False) as z:
         arrays = {k: z[k] for k in z.files}
     return rows, arrays
@@ -328,7 +333,7 @@ def _score_locked(
     arrays: list[dict[str, NDArray[Any]]] = []
     for s in starts:
         try:
-            r, a = _read_chunk(store, s, min(chunk_size, n - s))
+            r, a = _read_chunk(store, s, ids[s : s + chunk_size])
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:  # damaged
             if s not in done:
                 raise

@@ -10,8 +10,8 @@ from typing import Any
 
 import pytest
 
-import scdata.metrics.scoring as scoring
-from scdata.metrics.scoring import score_split
+import scdata.runs.score as scoring
+from scdata.runs.score import score_split
 from scdata.splits.reader import Sample
 from tests.metrics.test_scoring import CFG, _comps, samples, split_dir  # noqa: F401 (fixtures)
 
