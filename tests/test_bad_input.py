@@ -1380,7 +1380,7 @@ def test_bad_split_file(tmp_path: Path, bad: Bad, good: dict[str, Path]) -> None
 
 @pytest.mark.parametrize("bad", COMPLETIONS, ids=ids(COMPLETIONS))
 def test_bad_completion_file(tmp_path: Path, bad: Bad) -> None:
-    completions = pytest.importorskip("scdata.runs.completions")
+    import scdata.runs.completions as completions
     p = bad.build(tmp_path)
     with pytest.raises(completions.CompletionError) as ei:
         if p.suffix == ".npy":
@@ -2131,7 +2131,7 @@ def _npz_with_header(p: Path, key: str, shape: tuple[int, ...]) -> None:
 
 def _completion_case(build: Callable[[Path], Path], expect: str) -> Callable[..., None]:
     def run(tmp: Path, good: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
-        from scdata.metrics.completions import CompletionError, CompletionSource
+        from scdata.runs.completions import CompletionError, CompletionSource
 
         p = build(tmp)
         with pytest.raises(CompletionError) as ei:
@@ -2209,7 +2209,7 @@ def _npy_bomb(d: Path) -> Path:
 
 
 def _npy_case(tmp: Path, good: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
-    from scdata.metrics.completions import CompletionError, read_completion_file
+    from scdata.runs.completions import CompletionError, read_completion_file
 
     p = _npy_bomb(tmp)
     with pytest.raises(CompletionError, match=r"limit of 5,000,000 points") as ei:
