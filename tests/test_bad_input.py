@@ -1381,6 +1381,7 @@ def test_bad_split_file(tmp_path: Path, bad: Bad, good: dict[str, Path]) -> None
 @pytest.mark.parametrize("bad", COMPLETIONS, ids=ids(COMPLETIONS))
 def test_bad_completion_file(tmp_path: Path, bad: Bad) -> None:
     import scdata.runs.completions as completions
+
     p = bad.build(tmp_path)
     with pytest.raises(completions.CompletionError) as ei:
         if p.suffix == ".npy":
