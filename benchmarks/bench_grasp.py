@@ -90,7 +90,7 @@ def main() -> None:
         print(f"load average at the start: {os.getloadavg()[0]:.1f} (on {os.cpu_count()} CPUs)")
         print(f"\n== CoACD decomposition, cold cache ({len(objects)} objects)")
         print(
-            "| object | faces | pieces | mass (kg) | seconds |\n| --- | ---: | ---: | ---: | ---: |"
+            "| object | faces | pieces | mass (kg) | wall s | CPU s |\n| --- | ---: | ---: | ---: | ---: | ---: |"
         )
         cache = root / "cache"
         bodies = {}
