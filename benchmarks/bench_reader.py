@@ -106,7 +106,7 @@ def measure(path: str, mode: str, grids: str, seconds: float) -> dict[str, float
     sel: object = {"all": "all", "none": None}.get(grids, [(grids, k) for k in GRID_KINDS])
     split = open_split(path, grids=sel, n_points=2048)  # type: ignore[arg-type]
     n = len(split)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     count = 0
     if mode == "sequential":
         for chunk in split.iter_chunks(256):
@@ -119,9 +119,14 @@ def measure(path: str, mode: str, grids: str, seconds: float) -> dict[str, float
             for i in rng.integers(0, n, 100):
                 _ = split[int(i)]
             count += 100
-    dt = time.perf_counter() - t0
+    dt, cpu = time.perf_counter() - t0, time.process_time() - c0
     rss_mb = _peak_rss_mb()
-    return {"samples_per_s": count / dt, "samples": count, "peak_rss_mb": rss_mb}
+    return {
+        "samples_per_s": count / dt,
+        "samples_per_cpu_s": count / max(cpu, 1e-9),  # robust to other jobs on the machine
+        "samples": count,
+        "peak_rss_mb": rss_mb,
+    }
 
 
 def main() -> None:
@@ -157,7 +162,10 @@ def main() -> None:
         out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
         return dict(json.loads(out.strip().splitlines()[-1]))
 
-    print(f"{'split':>7s} {'mode':>10s} {'grids':>6s} {'samples/s':>10s} {'peak RSS MB':>12s}")
+    print(
+        f"{'split':>7s} {'mode':>10s} {'grids':>6s} {'samples/s':>10s} {'per CPU-s':>10s} "
+        f"{'peak RSS MB':>12s}"
+    )
     res = {}
     for path, label in ((big, "full"), (small, "tenth"), (raw, "nogzip")):
         for mode in ("sequential", "random"):
@@ -168,7 +176,7 @@ def main() -> None:
                 res[label, mode, grids] = r
                 print(
                     f"{label:>7s} {mode:>10s} {grids:>6s} {r['samples_per_s']:10.0f} "
-                    f"{r['peak_rss_mb']:12.0f}"
+                    f"{r['samples_per_cpu_s']:10.0f} {r['peak_rss_mb']:12.0f}"
                 )
     seq = res["full", "sequential", "all"]["samples_per_s"]
     rnd = res["full", "random", "all"]["samples_per_s"]
@@ -178,12 +186,19 @@ def main() -> None:
         f"({big.stat().st_size / 1e9:.2f} GB for {n_full} samples)"
     )
     print(f"sequential / goal 8000: {seq / 8000:.2f}; random / goal 1500: {rnd / 1500:.2f}")
-    seq2 = res["nogzip", "sequential", "all"]["samples_per_s"]
-    rnd2 = res["nogzip", "random", "all"]["samples_per_s"]
+    cs, cr = (res["full", m, "all"]["samples_per_cpu_s"] for m in ("sequential", "random"))
+    print(
+        f"per CPU-second (a quiet core's rate): sequential / 8000: {cs / 8000:.2f}; "
+        f"random / 1500: {cr / 1500:.2f}"
+    )
+    seq2 = res["nogzip", "sequential", "all"]["samples_per_cpu_s"]
+    rnd2 = res["nogzip", "random", "all"]["samples_per_cpu_s"]
+    seq, rnd = cs, cr  # compare the two files per CPU-second
     print(
         f"grids stored uncompressed (scdata split --grid-compression none): "
         f"{raw.stat().st_size / n_full / 1e3:.1f} kB a sample "
-        f"({raw.stat().st_size / big.stat().st_size:.2f}x the gzip file); sequential / goal "
+        f"({raw.stat().st_size / big.stat().st_size:.2f}x the gzip file); per CPU-second, "
+        f"sequential / goal "
         f"8000: {seq2 / 8000:.2f}; random / goal 1500: {rnd2 / 1500:.2f}; "
         f"vs gzip in this run: sequential {seq2 / seq:.2f}x, random {rnd2 / rnd:.2f}x"
     )

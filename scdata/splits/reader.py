@@ -242,6 +242,7 @@ class Split:
             raise
         self._table_cache: OrderedDict[tuple[str, int], NDArray[Any]] = OrderedDict()
         self._direct: dict[tuple[str, str], int] = {}
+        self._mmaps: dict[tuple[str, str], Any] = {}
 
     def _need(self, name: str, shape: tuple[int, ...], kinds: str) -> Any:
         """Dataset ``name`` with this shape (-1: any length) and a dtype kind in ``kinds``."""
@@ -339,6 +340,7 @@ class Split:
 
     # lifetime
     def close(self) -> None:
+        self._mmaps.clear()
         self._f.close()
 
     def __enter__(self) -> Split:
@@ -427,14 +429,23 @@ class Split:
         for a in range(0, self._n, size):
             yield self.get_chunk(a, min(size, self._n - a))
 
-    def _grid_row(self, ck: tuple[str, str], ds: Any, i: int) -> NDArray[np.uint8]:
-        """Row ``i`` of a packed-grid dataset, as a (1, nbytes) array.
+    def _grid_rows(self, ck: tuple[str, str], ds: Any, i: int, stop: int) -> NDArray[np.uint8]:
+        """Rows ``i .. stop-1`` of a packed-grid dataset, (stop - i, nbytes) uint8.
 
-        A deflate-only chunked dataset (how scdata writes grids) is read with one direct chunk
-        read and inflated only up to the row (zlib), ~2x faster than h5py's selection
-        machinery for one row; any other layout goes through h5py. The layout is checked once
-        (:meth:`_direct_rows`), not per sample.
+        The layout is checked once per dataset, not per sample: an uncompressed contiguous
+        dataset (``--grid-compression none``) is read through a read-only memory map of its
+        bytes in the file (h5py's ``get_offset``), no HDF5 call at all; one row of a
+        deflate-only chunked dataset (the default) with one direct chunk read, inflated only up
+        to the row (zlib), ~2x faster than h5py's selection machinery; anything else through
+        h5py.
         """
+        mm = self._mmaps.get(ck)
+        if mm is None:
+            mm = self._mmaps[ck] = _contiguous_map(ds, self.path)
+        if mm is not False:
+            return np.array(mm[i:stop])  # type: ignore[index]
+        if stop - i != 1:
+            return np.asarray(ds[i:stop])
         rows = self._direct.get(ck)
         if rows is None:
             rows = self._direct[ck] = _direct_rows(ds)
@@ -494,11 +505,7 @@ class Split:
             off = self._rows("off", d["off"], start, b + 1)
             pts = d["pts"][int(off[0]) : int(off[-1])]
             flags = {fl: self._rows(f"f:{fl}", ds, start, b) for fl, ds in self._flag_ds.items()}
-            grids = (
-                {ck: self._grid_row(ck, ds, start) for ck, ds in self._grid_ds.items()}
-                if count == 1
-                else {ck: ds[start:b] for ck, ds in self._grid_ds.items()}
-            )
+            grids = {ck: self._grid_rows(ck, ds, start, b) for ck, ds in self._grid_ds.items()}
             org = {c: self._rows(f"o:{c}", ds, start, b) for c, ds in self._org.items()}
             vox = {c: self._rows(f"v:{c}", ds, start, b) for c, ds in self._vox.items()}
         except OSError as e:
@@ -575,6 +582,24 @@ class Split:
         while len(c) > self._gt_cache_size and self._gt_cache_bytes > GT_CACHE_BYTES:
             self._gt_cache_bytes -= c.popitem(last=False)[1].nbytes
         return g
+
+
+def _contiguous_map(ds: Any, path: Path) -> Any:
+    """A read-only ``numpy.memmap`` of an unfiltered, contiguous 2-D uint8 dataset's bytes in
+    the file, or ``False`` for any other layout (or where the file cannot be mapped)."""
+    try:
+        if ds.ndim != 2 or ds.dtype != np.uint8 or ds.chunks is not None:
+            return False
+        if ds.id.get_create_plist().get_nfilters() != 0 or ds.external:
+            return False
+        off = ds.id.get_offset()
+        if off is None or ds.shape[0] == 0:  # never written: no storage
+            return False
+        if off + ds.shape[0] * ds.shape[1] > path.stat().st_size:
+            raise SplitFileError(f"{path}: corrupt split file: /{ds.name.lstrip('/')} is truncated")
+        return np.memmap(path, dtype=np.uint8, mode="r", offset=off, shape=tuple(ds.shape))
+    except (AttributeError, ValueError, OSError, RuntimeError):
+        return False
 
 
 def _direct_rows(ds: Any) -> int:

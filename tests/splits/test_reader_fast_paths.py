@@ -10,7 +10,7 @@ import pytest
 
 from scdata.grids import GridSpec
 from scdata.splits import SplitConfig, make_splits, open_split
-from scdata.splits.reader import _direct_rows
+from scdata.splits.reader import _contiguous_map, _direct_rows
 
 
 def test_random_and_chunked_reads_equal_plain_h5py(make_shards, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
@@ -58,7 +58,8 @@ def test_uncompressed_grids_read_the_same(make_shards, tmp_path: Path) -> None: 
     a, b = tmp_path / "gz" / "train_views.h5", tmp_path / "raw" / "train_views.h5"
     with h5py.File(b, "r") as f:
         assert f.attrs["grid_compression"] == "none"
-        assert f["grids/varley/gt_filled"].chunks is None  # contiguous
+        assert f["grids/varley/gt_filled"].chunks is None  # contiguous: read through a memmap
+        assert _contiguous_map(f["grids/varley/gt_filled"], b) is not False
     with open_split(a, n_points=32) as sa, open_split(b, n_points=32) as sb:
         assert len(sa) == len(sb)
         for i in range(len(sa)):
@@ -67,5 +68,9 @@ def test_uncompressed_grids_read_the_same(make_shards, tmp_path: Path) -> None: 
             np.testing.assert_array_equal(x.partial_points, y.partial_points)
             for ck, g in x.packed_grids.items():
                 np.testing.assert_array_equal(g, y.packed_grids[ck])
+        for cx, cy in zip(sa.iter_chunks(7), sb.iter_chunks(7), strict=True):  # multi-row reads
+            for x, y in zip(cx, cy, strict=True):
+                for ck, g in x.packed_grids.items():
+                    np.testing.assert_array_equal(g, y.packed_grids[ck])
     with pytest.raises(ValueError, match="grid_compression"):
         make_splits(shards, tmp_path / "bad", cfg, grid_compression="lz4")
