@@ -17,6 +17,7 @@ from scdata.runs.files import headline_lines, score_json
 
 def add_parser(subparsers: Any) -> None:
     from scdata.grids import CONVENTIONS, DEFAULT_CONVENTIONS
+    from scdata.mesh import CENTERS
 
     p = subparsers.add_parser(
         "score",
@@ -66,6 +67,19 @@ def add_parser(subparsers: Any) -> None:
         help="FPS predictions to this many points before surface Jaccard; 0 = all (default 16384)",
     )
     p.add_argument("--mesh-points", type=int, default=16384, help="points sampled on meshes")
+    p.add_argument(
+        "--gt-meshes",
+        default=None,
+        metavar="DIR",
+        help="folder of the objects' ground-truth mesh files (as given to scdata render; each "
+        "file's sha256 must match the split's): adds USN's mesh Jaccard jaccard_mesh_usn",
+    )
+    p.add_argument("--gt-center", default="bbox", choices=CENTERS,
+                   help="with --gt-meshes: the --center the shards were rendered with")  # fmt: skip
+    p.add_argument("--gt-scale", type=float, default=1.0,
+                   help="with --gt-meshes: the --scale the shards were rendered with")  # fmt: skip
+    p.add_argument("--gt-up-axis", default="auto", choices=["auto", "z", "y"],
+                   help="with --gt-meshes: the --up-axis the shards were rendered with")  # fmt: skip
     p.add_argument("--confidence-tau", type=float, default=0.01, help="metres (default 0.01)")
     p.add_argument("--n-boot", type=int, default=1000, help="bootstrap resamples (default 1000)")
     p.add_argument("--chunk-size", type=int, default=256, help="samples per parallel task")
@@ -84,6 +98,7 @@ def add_parser(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from scdata.completion import CompletionError
+    from scdata.mesh import LoadOptions
     from scdata.metrics.schema import ScoreConfig
     from scdata.runs.completions import open_completions
     from scdata.runs.score import score_folder, score_problems, score_split, split_files
@@ -99,6 +114,7 @@ def run(args: argparse.Namespace) -> int:
             confidence_tau=args.confidence_tau,
         )
         executor = executor_from_args(args)
+        gt_load = LoadOptions(up_axis=args.gt_up_axis, scale=args.gt_scale, center=args.gt_center)
         splits = split_files(args.split)
         source = open_completions(
             args.completions,
@@ -118,6 +134,8 @@ def run(args: argparse.Namespace) -> int:
         "plots": not args.no_plots,
         "n_boot": args.n_boot,
         "log": say,
+        "gt_meshes": args.gt_meshes,
+        "gt_load": gt_load,
     }
     try:
         if len(splits) == 1 and Path(args.split).is_file():

@@ -8,7 +8,9 @@ n_pred, n_gt, bounds_warning``, then per grid convention ``C``:
 grid ``C`` vs the stored ``gt_surface`` grid), ``voxel_precision_surface_C``,
 ``voxel_recall_surface_C``, ``empty_union_surface_C``; ``jaccard_filled_C`` (+ precision, recall,
 empty_union: grid and mesh completions only, vs ``gt_filled``; NaN otherwise, with a note in
-``reason``); ``ece_C`` (probability grids in convention ``C`` only); then ``chamfer_l1``,
+``reason``); ``ece_C`` (probability grids in convention ``C`` only); with ``mesh_jaccard_usn``
+``jaccard_mesh_usn`` (USN's mesh Jaccard, :mod:`scdata.metrics.mesh_jaccard`: mesh and grid
+completions vs the ground-truth mesh; NaN with a note for points); then ``chamfer_l1``,
 ``chamfer_l2``, ``d1_mean``, ``d2_mean`` (squared, pred->gt and gt->pred), ``d1_l1_mean``,
 ``d2_l1_mean`` (Euclidean), ``fscore@t``, ``precision@t``, ``recall@t`` per tau, ``hausdorff``,
 ``hausdorff_p95``, and for completions with per-point confidence ``conf_auc@t`` /
@@ -87,6 +89,9 @@ class ScoreConfig:
     confidence_tau: float = 0.01
     calibration_bins: int = 10
     fps_method: str = "bucket"
+    #: add USN's mesh Jaccard column ``jaccard_mesh_usn`` (needs the ground-truth meshes:
+    #: :func:`scdata.runs.score.score_split`'s ``gt_meshes``)
+    mesh_jaccard_usn: bool = False
 
     def __post_init__(self) -> None:
         if not self.conventions:
@@ -164,6 +169,8 @@ def score_columns(config: ScoreConfig) -> list[str]:
                 f"empty_union_{occ}_{c}",
             ]
         cols.append(f"ece_{c}")
+    if config.mesh_jaccard_usn:
+        cols.append("jaccard_mesh_usn")
     cols += ["chamfer_l1", "chamfer_l2", "d1_mean", "d2_mean", "d1_l1_mean", "d2_l1_mean"]
     for t in config.taus:
         cols += [f"fscore@{tau_s(t)}", f"precision@{tau_s(t)}", f"recall@{tau_s(t)}"]

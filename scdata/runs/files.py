@@ -51,6 +51,9 @@ def summary_markdown(summary: Mapping[str, Any]) -> str:
     run = summary.get("run")
     warn = header_lines([Defect.from_dict(d) for d in (run or {}).get("split_defects", [])])
     lines = ["# Scores", "", *warn, *([""] if warn else [])]
+    absent = (run or {}).get("not_computed") or {}
+    if absent:  # an absent metric says why, instead of a silent gap
+        lines += [f"Not computed: `{m}` ({why})." for m, why in absent.items()] + [""]
     conf = round(100 * float(summary.get("confidence", 0.95)))
     for s, e in summary.get("splits", {}).items():
         lines += [

@@ -20,10 +20,11 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import os
 import warnings
 import zipfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +46,9 @@ from scdata.jobs import (
     safe_component,
     to_jsonable,
 )
+from scdata.mesh import LoadOptions
 from scdata.metrics.confidence import Calibration, PrecisionCurve
+from scdata.metrics.mesh_jaccard import METRIC_NAME
 from scdata.metrics.sample import (
     Extras,
     _score,
@@ -64,6 +67,12 @@ from scdata.metrics.summary import summarize_rows
 from scdata.parallel import ExecutorSpec, parallel_map
 from scdata.runs.completions import CompletionSource
 from scdata.runs.files import split_renderers, write_rows_csv, write_summary
+from scdata.runs.gt_meshes import (
+    ABSENT_REASON,
+    GroundTruthMeshes,
+    mesh_jaccard_of,
+    resolve_gt_meshes,
+)
 from scdata.splits.reader import Split, open_split
 
 #: Samples per parallel task: each task opens the split itself and reads its chunk in one go.
@@ -107,6 +116,7 @@ class _ChunkTask:
     config: ScoreConfig
     store: ChunkStore
     fingerprint: str
+    gt_meshes: GroundTruthMeshes | None = None
 
 
 def _run_chunk(task: _ChunkTask) -> tuple[int, int]:
@@ -116,6 +126,7 @@ def _run_chunk(task: _ChunkTask) -> tuple[int, int]:
         samples = sp.get_chunk(task.start, task.count)
     rows: list[dict[str, Any]] = []
     extras: list[Extras] = []
+    meshes: dict[str, Any] = {}  # the chunk's ground-truth meshes, loaded once per object
     for s in samples:
         try:
             comp = task.completions.get(s.sample_id)
@@ -125,6 +136,8 @@ def _run_chunk(task: _ChunkTask) -> tuple[int, int]:
             rows.append(row)
             continue
         row, ex = _score(s, comp, cfg)
+        if task.gt_meshes is not None and comp is not None and row["status"] == "ok":
+            _add_mesh_jaccard(row, s, comp, task.gt_meshes, meshes)
         rows.append(row)
         extras.append(ex)
     for r in rows:
@@ -137,6 +150,21 @@ def _run_chunk(task: _ChunkTask) -> tuple[int, int]:
         {"npz": buf.getvalue(), "csv": rows_to_csv_text(rows, score_columns(cfg))},
     )
     return task.start, len(rows)
+
+
+def _add_mesh_jaccard(
+    row: dict[str, Any], s: Any, comp: Completion, gt: GroundTruthMeshes, cache: dict[str, Any]
+) -> None:
+    """``jaccard_mesh_usn`` of one scored row (a failure is a note, NaN; the run goes on)."""
+    try:
+        if s.object_name not in cache:
+            cache[s.object_name] = gt.mesh(s.object_name)
+        j, note = mesh_jaccard_of(s, comp, cache[s.object_name])
+    except Exception as e:  # a bad completion mesh: NaN with the reason, as _score does
+        j, note = float("nan"), f"{METRIC_NAME} failed: {type(e).__name__}: {e}"
+    row[METRIC_NAME] = j
+    if note:
+        row["reason"] = "; ".join(x for x in (row.get("reason"), note) if x)
 
 
 def _read_chunk(
@@ -227,6 +255,8 @@ def score_split(
     n_boot: int = 1000,
     log: Callable[[str], None] | None = None,
     lock: bool = True,
+    gt_meshes: str | os.PathLike[str] | None = None,
+    gt_load: LoadOptions | None = None,
 ) -> ScoreRun:
     """Score every sample of one split; write ``scores.csv``, ``summary.json`` / ``.md``,
     ``missing.txt``, ``unknown.txt``, ``warnings.txt``, ``provenance.json`` and plots into
@@ -245,6 +275,11 @@ def score_split(
     it raises :class:`~scdata.locking.LockError` (an ``OSError``) naming the holder; ``log`` is
     told when the stale lock of a killed run is taken over. A split whose ``split`` attribute is
     not one safe path component raises ``ValueError`` before anything is written.
+
+    ``gt_meshes``: a folder with the objects' ground-truth mesh files, loaded with ``gt_load``
+    (the render's :class:`~scdata.mesh.LoadOptions`; default its defaults): adds USN's mesh
+    Jaccard ``jaccard_mesh_usn`` per sample (:mod:`scdata.runs.gt_meshes`; each file's sha256
+    must be the split's record). Without it the column is absent and the summary says why.
     """
     cfg = config or ScoreConfig()
     if chunk_size < 1:
@@ -259,11 +294,33 @@ def score_split(
     for c in cfg.conventions:
         if c not in split_convs:
             raise ValueError(f"{split_path}: no grid convention {c!r} (has {split_convs})")
+    gt = None
+    if gt_meshes is not None:
+        gt = resolve_gt_meshes(split_path, gt_meshes, gt_load)
+        cfg = replace(cfg, mesh_jaccard_usn=True)
+    elif cfg.mesh_jaccard_usn:
+        raise ValueError(f"ScoreConfig.mesh_jaccard_usn: {METRIC_NAME} {ABSENT_REASON}")
     with run_folder(out_dir, "score", log, clean=("plots",), lock=lock) as out:
         return _score_locked(
             split_path, split_name, n, ids, completions, out, cfg, executor, progress, resume,
-            label, chunk_size, warn_unknown, plots, n_boot,
+            label, chunk_size, warn_unknown, plots, n_boot, gt,
         )  # fmt: skip
+
+
+def run_fingerprint(
+    split_sha256: str,
+    n: int,
+    cfg: ScoreConfig,
+    completions_info: Mapping[str, Any],
+    chunk_size: int,
+    gt_meshes: Mapping[str, Any] | None = None,
+) -> str:
+    """The run-wide part of every chunk's fingerprint: the split, the scoring configuration,
+    the completions, the ground-truth meshes' record (hashes and load options) and scdata."""
+    return fingerprint(
+        "score", __version__, split_sha256, n, cfg.to_dict(), completions_info, chunk_size,
+        gt_meshes,
+    )  # fmt: skip
 
 
 def _score_locked(
@@ -282,6 +339,7 @@ def _score_locked(
     warn_unknown: bool,
     plots: bool,
     n_boot: int,
+    gt: GroundTruthMeshes | None = None,
 ) -> ScoreRun:
     comp_ids = set(completions.ids() if isinstance(completions, CompletionSource) else completions)
     known = set(ids)
@@ -297,7 +355,8 @@ def _score_locked(
 
     info = _completions_info(completions)
     split_sha = file_sha256(split_path)
-    run_fp = fingerprint("score", __version__, split_sha, n, cfg.to_dict(), info, chunk_size)
+    gt_rec = gt.record() if gt is not None else None
+    run_fp = run_fingerprint(split_sha, n, cfg, info, chunk_size, gt_rec)
     store = ChunkStore(out, PARTIAL_DIR, split_name)
     starts = list(range(0, n, chunk_size))
     store.prune(starts if resume else ())
@@ -314,7 +373,9 @@ def _score_locked(
         else:
             comp = {k: completions[k] for k in ids[s : s + cnt] if k in completions}
         # absolute paths: a Dask worker may run in another working directory
-        return _ChunkTask(str(split_path.resolve()), split_name, s, cnt, comp, cfg, store, fps[s])
+        return _ChunkTask(
+            str(split_path.resolve()), split_name, s, cnt, comp, cfg, store, fps[s], gt
+        )
 
     tasks = [task(s) for s in starts if s not in done]
     bar = None
@@ -374,6 +435,8 @@ def _score_locked(
     summary["run"] = run_record(
         cfg, info, label, {split_name: str(split_path)}, missing, unknown, bw
     )
+    if gt_rec is not None:
+        summary["run"]["gt_meshes"] = gt_rec
     prov = score_provenance(cfg, info, label, {split_name: split_path})
     summary["provenance"] = prov
     files["provenance"] = atomic_write_json(out / "provenance.json", prov)
@@ -444,13 +507,23 @@ def run_record(
         "grid_conventions": {c.name: c.description for c in GRID_CONVENTIONS.values()},
         "jaccard_surface": "predicted points (FPS to fps_points) voxelized vs gt_surface",
         "jaccard_filled": "filled prediction (grid / mesh completions) vs gt_filled",
+        **({METRIC_NAME: MESH_JACCARD_MEANING} if cfg.mesh_jaccard_usn else {}),
         "splits": dict(splits),
+        # metrics this run could not compute, and why (absent columns, never zeros)
+        "not_computed": {} if cfg.mesh_jaccard_usn else {METRIC_NAME: ABSENT_REASON},
         # a split kept --as-published: its defects, stated on top of the summary
         "split_defects": [d.to_dict() for d in split_defects(splits.values())],
         "n_missing": len(missing),
         "n_unknown": len(unknown),
         "n_bounds_warnings": len(bounds_warnings),
     }
+
+
+#: What ``jaccard_mesh_usn`` is, for the run record.
+MESH_JACCARD_MEANING = (
+    "USN's mesh Jaccard: exact surface voxels at 80^3 over the ground-truth mesh's box, the "
+    "completion's mesh (grids: marching cubes) vs the ground-truth mesh, camera frame"
+)
 
 
 def split_defects(paths: Iterable[str | Path]) -> list[Any]:
@@ -517,6 +590,8 @@ def score_folder(
     pooled ``scores.csv``, ``summary.json`` / ``.md``, ``missing.txt``, ``unknown.txt``,
     ``provenance.json`` and plots into ``out``. ``kw``: more :func:`score_split` arguments."""
     cfg = config or ScoreConfig()
+    if kw.get("gt_meshes") is not None:
+        cfg = replace(cfg, mesh_jaccard_usn=True)
     with run_folder(out_dir, "score", log, clean=("plots",), lock=lock) as out:
         runs = []
         for f in splits:

@@ -1,0 +1,156 @@
+"""The ground-truth meshes of a split's objects, for USN's mesh Jaccard (``jaccard_mesh_usn``).
+
+A split file stores each object's ``mesh_sha256`` (the hash of the mesh file its shard was
+rendered from), not the mesh, so :func:`scdata.metrics.usn_mesh_jaccard` needs the meshes
+from the user: ``scdata score ... --gt-meshes DIR``. :func:`resolve_gt_meshes` finds each
+object's file in ``DIR`` (searched recursively, named as ``scdata render`` names objects:
+:func:`scdata.mesh.object_name_for`, e.g. ``DIR/003_cracker_box.obj`` or
+``DIR/003_cracker_box/google_16k/textured.obj``), checks its sha256 against the split's record
+(a mismatch is refused, naming the file and a sample), loads it with the render's
+:class:`~scdata.mesh.LoadOptions` (centre, scale, up axis: the split does not record them, so
+they are given, default the renderer's defaults) and checks the loaded mesh against the split's
+ground-truth surface points (object frame), so a mesh loaded in another frame is refused rather
+than scored. A built-in object (:mod:`scdata.objects`) whose name and hash match needs no file.
+
+:func:`mesh_jaccard_of` scores one sample: the ground-truth mesh is put into the view's camera
+frame with the sample's ``camera_from_object``; a mesh completion is taken in its declared frame
+to the camera frame; a grid completion is meshed by marching cubes
+(:func:`scdata.adapters.voxel.grid_mesh`) in its own grid's camera-frame placement.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import trimesh
+
+from scdata.camera import transform_points
+from scdata.completion import Completion
+from scdata.jobs import safe_component
+from scdata.mesh import MESH_EXTENSIONS, LoadOptions, find_meshes, load_mesh, object_name_for
+from scdata.metrics.mesh_jaccard import METRIC_NAME, usn_mesh_jaccard
+
+#: Why the metric is absent from a run scored without the meshes (stated in the summary).
+ABSENT_REASON = (
+    "needs the ground-truth meshes: split files store only each mesh's sha256; score with "
+    "--gt-meshes DIR (scdata.runs.score.score_split(..., gt_meshes=DIR))"
+)
+
+
+@dataclass(frozen=True)
+class GroundTruthMeshes:
+    """Where each object's ground-truth mesh is (``path``, or ``""`` for a built-in object),
+    with the sha256 the split records and the options it is loaded with (the render's)."""
+
+    load: LoadOptions
+    paths: dict[str, str] = field(default_factory=dict)
+    sha256: dict[str, str] = field(default_factory=dict)
+
+    def record(self) -> dict[str, Any]:
+        """What the scores depend on (the fingerprint and the summary): options and hashes."""
+        return {
+            "metric": METRIC_NAME,
+            "load": self.load.to_dict(),
+            "objects": {n: {"sha256": self.sha256[n], "builtin": not self.paths[n]}
+                        for n in sorted(self.sha256)},
+        }  # fmt: skip
+
+    def mesh(self, name: str) -> trimesh.Trimesh:
+        """Object ``name``'s ground-truth mesh in the OBJECT frame (the shard's ground truth's)."""
+        p = self.paths[name]
+        if not p:
+            from scdata.mesh import from_trimesh
+            from scdata.objects import get_builtin
+
+            return from_trimesh(get_builtin(name).mesh(), f"builtin:{name}", self.sha256[name]).mesh
+        return load_mesh(p, self.load).mesh
+
+
+def resolve_gt_meshes(
+    split_path: str | os.PathLike[str],
+    folder: str | os.PathLike[str],
+    load: LoadOptions | None = None,
+    *,
+    check_surface: bool = True,
+) -> GroundTruthMeshes:
+    """Find, verify and check the ground-truth mesh of every object of the split (module
+    docstring). Raises ``FileNotFoundError`` naming the object when it has no mesh, and
+    ``ValueError`` naming the file and a sample when a file's sha256 is not the split's."""
+    from scdata.objects import builtin_names, builtin_sha256
+    from scdata.shard import sha256_file
+    from scdata.splits.reader import open_split
+
+    opts = load or LoadOptions()
+    d = Path(folder)
+    if not d.is_dir():
+        raise FileNotFoundError(f"{d}: no such folder (--gt-meshes: the ground-truth meshes)")
+    with open_split(split_path, grids=None) as sp:
+        hashes = sp.object_mesh_sha256()
+        first = {n: sp.sample_ids(r.start, r.start + 1) for n in hashes
+                 if len(r := sp.object_samples(n))}  # fmt: skip
+        gts = {n: sp.gt_points(i) for i, n in enumerate(sp.object_names)} if check_surface else {}
+    files: dict[str, list[Path]] = {}
+    for p in find_meshes([d]):
+        files.setdefault(object_name_for(p), []).append(p)
+    builtins = set(builtin_names())
+    paths: dict[str, str] = {}
+    for name, sha in hashes.items():
+        # a name read from the split is data: one safe component, never a path
+        safe_component(name, f"{split_path}: object name")
+        sample = (first.get(name) or [""])[0]
+        cands = files.get(name, [])
+        if not cands:
+            if name in builtins and builtin_sha256(name) == sha:
+                paths[name] = ""
+                continue
+            raise FileNotFoundError(
+                f"{d}: no ground-truth mesh for object {name!r} (sample {sample!r} of "
+                f"{split_path}): expected {name}{{{','.join(MESH_EXTENSIONS)}}} or "
+                f"{name}/<kind>/textured.obj under the folder"
+            )
+        got = {str(p): sha256_file(p) for p in cands}
+        hit = [p for p, h in got.items() if h == sha]
+        if not hit:
+            p0, h0 = next(iter(got.items()))
+            raise ValueError(
+                f"{p0}: sha256 {h0[:16]}... is not the {sha[:16]}... that {split_path} records "
+                f"for object {name!r} (sample {sample!r}): not the mesh the shard was rendered "
+                "from"
+            )
+        paths[name] = str(Path(hit[0]).resolve())
+    gt = GroundTruthMeshes(opts, paths, dict(hashes))
+    if check_surface:
+        from scdata.grasp.groundtruth import check_against_surface
+
+        for name in hashes:
+            where = paths[name] or f"builtin:{name}"
+            check_against_surface(gt.mesh(name), gts[name], f"{where} (object {name!r})")
+    return gt
+
+
+def mesh_jaccard_of(
+    sample: Any, completion: Completion, gt_object_mesh: trimesh.Trimesh
+) -> tuple[float, str]:
+    """USN's mesh Jaccard of one sample's completion (NaN and why, for a point completion)."""
+    from scdata.adapters.voxel import grid_mesh
+    from scdata.metrics.convert import _to_camera, completion_occupancy, grid_spec_of
+
+    T = np.asarray(sample.camera_from_object, np.float64)
+    gv = transform_points(T, np.asarray(gt_object_mesh.vertices, np.float64))
+    gf = np.asarray(gt_object_mesh.faces)
+    if completion.kind == "mesh":
+        assert completion.mesh_vertices is not None and completion.mesh_faces is not None
+        v = _to_camera(completion.mesh_vertices, completion, sample)
+        f = np.asarray(completion.mesh_faces)
+    elif completion.kind == "grid":
+        assert completion.grid_convention is not None
+        occ = completion_occupancy(completion).astype(np.float32)  # > 0.5: occupied
+        m = grid_mesh(occ, grid_spec_of(sample, completion.grid_convention))
+        v, f = m if m is not None else (np.zeros((0, 3)), np.zeros((0, 3), np.int64))
+    else:
+        return float("nan"), f"{METRIC_NAME} needs a mesh or grid completion"
+    return usn_mesh_jaccard(v, f, gv, gf).jaccard, ""
