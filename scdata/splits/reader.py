@@ -242,7 +242,8 @@ class Split:
             raise
         self._table_cache: OrderedDict[tuple[str, int], NDArray[Any]] = OrderedDict()
         self._direct: dict[tuple[str, str], int] = {}
-        self._mmaps: dict[tuple[str, str], Any] = {}
+        self._mmaps: dict[tuple[str, str], int] = {}  # byte offsets of contiguous grids (-1: none)
+        self._fd: int | None = None
 
     def _need(self, name: str, shape: tuple[int, ...], kinds: str) -> Any:
         """Dataset ``name`` with this shape (-1: any length) and a dtype kind in ``kinds``."""
@@ -340,7 +341,9 @@ class Split:
 
     # lifetime
     def close(self) -> None:
-        self._mmaps.clear()
+        if getattr(self, "_fd", None) is not None:
+            os.close(self._fd)  # type: ignore[arg-type]
+            self._fd = None
         self._f.close()
 
     def __enter__(self) -> Split:
@@ -433,17 +436,25 @@ class Split:
         """Rows ``i .. stop-1`` of a packed-grid dataset, (stop - i, nbytes) uint8.
 
         The layout is checked once per dataset, not per sample: an uncompressed contiguous
-        dataset (``--grid-compression none``) is read through a read-only memory map of its
-        bytes in the file (h5py's ``get_offset``), no HDF5 call at all; one row of a
+        dataset (``--grid-compression none``) is read with one ``os.pread`` at its byte offset
+        in the file (h5py's ``get_offset``), no HDF5 call at all; one row of a
         deflate-only chunked dataset (the default) with one direct chunk read, inflated only up
         to the row (zlib), ~2x faster than h5py's selection machinery; anything else through
         h5py.
         """
-        mm = self._mmaps.get(ck)
-        if mm is None:
-            mm = self._mmaps[ck] = _contiguous_map(ds, self.path)
-        if mm is not False:
-            return np.array(mm[i:stop])  # type: ignore[index]
+        off = self._mmaps.get(ck)
+        if off is None:
+            off = self._mmaps[ck] = _contiguous_offset(ds, self.path)
+        if off >= 0:
+            nb = int(ds.shape[1])
+            if self._fd is None:
+                self._fd = os.open(self.path, os.O_RDONLY)
+            raw = os.pread(self._fd, (stop - i) * nb, off + i * nb)
+            if len(raw) != (stop - i) * nb:
+                raise SplitFileError(
+                    f"{self.path}: corrupt split file: /{ds.name.lstrip('/')} is truncated"
+                )
+            return np.frombuffer(raw, np.uint8).reshape(stop - i, nb)
         if stop - i != 1:
             return np.asarray(ds[i:stop])
         rows = self._direct.get(ck)
@@ -584,22 +595,22 @@ class Split:
         return g
 
 
-def _contiguous_map(ds: Any, path: Path) -> Any:
-    """A read-only ``numpy.memmap`` of an unfiltered, contiguous 2-D uint8 dataset's bytes in
-    the file, or ``False`` for any other layout (or where the file cannot be mapped)."""
+def _contiguous_offset(ds: Any, path: Path) -> int:
+    """The byte offset in the file of an unfiltered, contiguous 2-D uint8 dataset's data
+    (h5py's ``get_offset``; rows are then read with ``os.pread``), or -1 for any other layout."""
     try:
         if ds.ndim != 2 or ds.dtype != np.uint8 or ds.chunks is not None:
-            return False
+            return -1
         if ds.id.get_create_plist().get_nfilters() != 0 or ds.external:
-            return False
+            return -1
         off = ds.id.get_offset()
         if off is None or ds.shape[0] == 0:  # never written: no storage
-            return False
+            return -1
         if off + ds.shape[0] * ds.shape[1] > path.stat().st_size:
             raise SplitFileError(f"{path}: corrupt split file: /{ds.name.lstrip('/')} is truncated")
-        return np.memmap(path, dtype=np.uint8, mode="r", offset=off, shape=tuple(ds.shape))
+        return int(off)
     except (AttributeError, ValueError, OSError, RuntimeError):
-        return False
+        return -1
 
 
 def _direct_rows(ds: Any) -> int:

@@ -10,7 +10,7 @@ import pytest
 
 from scdata.grids import GridSpec
 from scdata.splits import SplitConfig, make_splits, open_split
-from scdata.splits.reader import _contiguous_map, _direct_rows
+from scdata.splits.reader import _contiguous_offset, _direct_rows
 
 
 def test_random_and_chunked_reads_equal_plain_h5py(make_shards, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
@@ -58,8 +58,8 @@ def test_uncompressed_grids_read_the_same(make_shards, tmp_path: Path) -> None: 
     a, b = tmp_path / "gz" / "train_views.h5", tmp_path / "raw" / "train_views.h5"
     with h5py.File(b, "r") as f:
         assert f.attrs["grid_compression"] == "none"
-        assert f["grids/varley/gt_filled"].chunks is None  # contiguous: read through a memmap
-        assert _contiguous_map(f["grids/varley/gt_filled"], b) is not False
+        assert f["grids/varley/gt_filled"].chunks is None  # contiguous: read with os.pread
+        assert _contiguous_offset(f["grids/varley/gt_filled"], b) > 0
     with open_split(a, n_points=32) as sa, open_split(b, n_points=32) as sb:
         assert len(sa) == len(sb)
         for i in range(len(sa)):
