@@ -254,3 +254,15 @@ def check_h5_file(f: h5py.File, path: str | os.PathLike[str], what: str = "file"
                 f"{p}: corrupt {what}: /{name} declares shape {tuple(shape)} ({declared:,} bytes) "
                 f"but the file stores only {stored:,} bytes of it (file size {file_size:,})"
             )
+
+
+def layout_problem(ds: Any, name: str, shape: tuple[int, ...], kinds: str) -> str | None:
+    """Why dataset ``ds`` (at ``/name``) does not have this shape (-1: any length) and a dtype
+    kind in ``kinds``; ``None`` when it does. The one layout check of shards and split files."""
+    ok = ds.ndim == len(shape) and all(
+        want in (-1, got) for want, got in zip(shape, ds.shape, strict=False)
+    )
+    if ok and ds.dtype.kind in kinds:
+        return None
+    want_s = "(" + ", ".join("N" if s == -1 else str(s) for s in shape) + ")"
+    return f"/{name} has shape {ds.shape} and dtype {ds.dtype}, expected {want_s} of kind {kinds!r}"

@@ -52,7 +52,7 @@ from numpy.typing import NDArray
 
 from scdata.camera import Intrinsics
 from scdata.grids import GridSpec, Occupancy, pack_grid, unpack_grid
-from scdata.h5files import H5LayoutError, check_h5_file, h5_writer
+from scdata.h5files import H5LayoutError, check_h5_file, h5_writer, layout_problem
 
 SHARD_FORMAT = "scdata-shard"
 SCHEMA_VERSION = 1
@@ -602,15 +602,9 @@ class Shard:
     def _need(self, name: str, shape: tuple[int, ...], kinds: str) -> Any:
         """Dataset ``name`` with this shape (-1: any length) and a dtype kind in ``kinds``."""
         ds = self._read(name)
-        ok = ds.ndim == len(shape) and all(
-            want in (-1, got) for want, got in zip(shape, ds.shape, strict=False)
-        )
-        if not ok or ds.dtype.kind not in kinds:
-            want_s = "(" + ", ".join("N" if s == -1 else str(s) for s in shape) + ")"
-            raise ShardError(
-                f"{self.path}: corrupt shard: /{name} has shape {ds.shape} and dtype {ds.dtype}, "
-                f"expected {want_s} of kind {kinds!r}"
-            )
+        problem = layout_problem(ds, name, shape, kinds)
+        if problem is not None:
+            raise ShardError(f"{self.path}: corrupt shard: {problem}")
         return ds
 
     def validate_all(self) -> None:

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from scdata.camera import Intrinsics, transform_points
 from scdata.grids import GridSpec, unpack_grid
-from scdata.h5files import H5LayoutError, check_h5_file
+from scdata.h5files import H5LayoutError, check_h5_file, layout_problem
 from scdata.limits import limit
 from scdata.shard import GRID_KINDS, MAX_GRID_VOXELS, split_sample_id
 from scdata.splits.writer import MANIFEST_NAME, SPLIT_FORMAT, SPLIT_SCHEMA_VERSION
@@ -248,15 +248,9 @@ class Split:
     def _need(self, name: str, shape: tuple[int, ...], kinds: str) -> Any:
         """Dataset ``name`` with this shape (-1: any length) and a dtype kind in ``kinds``."""
         ds = self._ds(name)
-        ok = ds.ndim == len(shape) and all(
-            want in (-1, got) for want, got in zip(shape, ds.shape, strict=False)
-        )
-        if not ok or ds.dtype.kind not in kinds:
-            want_s = "(" + ", ".join("*" if s == -1 else str(s) for s in shape) + ")"
-            raise SplitFileError(
-                f"{self.path}: corrupt split file: /{name} has shape {ds.shape} and dtype "
-                f"{ds.dtype}, expected {want_s} of kind {kinds!r}"
-            )
+        problem = layout_problem(ds, name, shape, kinds)
+        if problem is not None:
+            raise SplitFileError(f"{self.path}: corrupt split file: {problem}")
         return ds
 
     def _validate(self) -> None:
