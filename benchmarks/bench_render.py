@@ -142,10 +142,10 @@ def main() -> None:
     print(f"\nrender benchmark, {os.cpu_count()} CPUs, views={args.views}\n")
     print(
         "| backend | mesh | views | bare views/s | job views/s | job/bare | job s | render | "
-        "backproject | GT object | GT views | GT ms/view | write | peak RSS MB | shard MB | "
+        "backproject | GT object | GT views | GT ms/view | compress ms/view (CPU) | write | peak RSS MB | shard MB | "
         "median dz vs raycast | silhouette diff |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         s = r["split_s"]
         assert isinstance(s, dict)
@@ -153,7 +153,8 @@ def main() -> None:
         print(
             f"| {r['backend']} | {r['mesh']} | {r['views']} | {r['bare_views_per_s']:.1f} | {r['job_views_per_s']:.1f} | "
             f"{float(r['job_views_per_s']) / float(r['bare_views_per_s']):.2f} | {r['job_s']:.1f} | {s['render_s']} | "
-            f"{s['backproject_s']} | {s['ground_truth_object_s']} | {s['ground_truth_views_s']} | {gt_ms:.2f} | {s['write_s']} | "
+            f"{s['backproject_s']} | {s['ground_truth_object_s']} | {s['ground_truth_views_s']} | {gt_ms:.2f} | "
+            f"{1e3 * float(s['compress_cpu_s']) / float(r['views']):.2f} | {s['write_s']} | "
             f"{r['peak_rss_mb']:.0f} | {r['shard_mb']:.1f} | {r['median_dz_vs_raycast_m']:.1e} | "
             f"{r['silhouette_diff_vs_raycast']:.2%} |"
         )

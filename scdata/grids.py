@@ -33,6 +33,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any, Literal
 
 import numpy as np
@@ -518,6 +519,24 @@ class Occupancy:
                 f"Occupancy: grid shape {self.grid.shape} != spec shape {self.spec.shape}"
             )
 
+    @cached_property
+    def box(self) -> NDArray[np.int64]:
+        """(2, 3) voxel indices ``[lo, hi)`` of the smallest box holding every occupied voxel
+        (``lo == hi == 0`` when none is). Computed at first use: the grid must not change after."""
+        g = np.asarray(self.grid, dtype=bool)
+        ax = [np.flatnonzero(g.any(axis=tuple(a for a in range(3) if a != d))) for d in range(3)]
+        if len(ax[0]) == 0:
+            return np.zeros((2, 3), dtype=np.int64)
+        return np.array([[a[0] for a in ax], [a[-1] + 1 for a in ax]], dtype=np.int64)
+
+    @cached_property
+    def packed_box(self) -> NDArray[np.uint8]:
+        """The grid inside :attr:`box`, bits packed along the last axis (``np.packbits``,
+        big-endian): 1/8 of the bytes, so per-view lookups stay in the CPU's cache."""
+        lo, hi = self.box
+        sub = np.asarray(self.grid[lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]], dtype=bool)
+        return np.packbits(sub, axis=2)
+
 
 def resample_occupancy(
     source: Occupancy, target_from_source: NDArray[np.floating[Any]], spec: GridSpec
@@ -541,7 +560,9 @@ def resample_occupancy(
     ) / s.voxel_size - 0.5
     from scdata import kernels
 
-    fast = kernels.resample_nearest(source.grid, matrix, offset, spec.shape)
+    fast = kernels.resample_nearest(
+        source.packed_box, source.box[0], source.spec.shape, matrix, offset, spec.shape
+    )
     if fast is not None:  # scipy's arithmetic in one compiled loop, ~10x faster
         return fast
     from scipy.ndimage import affine_transform

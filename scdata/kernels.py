@@ -41,99 +41,17 @@ def _compile() -> dict[str, Any]:
         _JIT = {}
         return _JIT
     try:
-        import numba
-    except Exception:  # not installed, or broken on this platform: the numpy code runs
+        from scdata import _numba_kernels as nk
+    except Exception:  # numba not installed, or broken on this platform: the numpy code runs
         _JIT = {}
         return _JIT
-
-    def jit(fn: Any = None, **kw: Any) -> Any:
-        opts = {"cache": True, "nogil": True, "fastmath": False, **kw}
-        return numba.njit(**opts) if fn is None else numba.njit(**opts)(fn)
-
-    @jit  # type: ignore[misc]
-    def voxelize(p: Any, o: Any, h: float, n0: int, n1: int, n2: int, oob: int, out: Any) -> None:
-        # GridSpec.indices + voxelize: floor((p - origin) / voxel) in float64, then the rule.
-        lo = 1 if oob == 1 else 0
-        for r in range(p.shape[0]):
-            x = np.float64(p[r, 0])
-            y = np.float64(p[r, 1])
-            z = np.float64(p[r, 2])
-            if not (np.isfinite(x) and np.isfinite(y) and np.isfinite(z)):
-                continue
-            i = int(np.floor((x - o[0]) / h))
-            j = int(np.floor((y - o[1]) / h))
-            k = int(np.floor((z - o[2]) / h))
-            if oob == 2:
-                i = min(max(i, 0), n0 - 1)
-                j = min(max(j, 0), n1 - 1)
-                k = min(max(k, 0), n2 - 1)
-            elif not (lo <= i < n0 and lo <= j < n1 and lo <= k < n2):
-                continue
-            out[(i * n1 + j) * n2 + k] = True
-
-    @jit(inline="always")  # type: ignore[misc]
-    def corner_axis(q0: float, q1: float, q2: float, m0: float, m1: float, m2: float, bd: float, n: int, clip: bool) -> int:  # fmt: skip
-        # One axis of voxelize._floor_corners before its mask: u = q0 M0 + q1 M1 + q2 M2 + b
-        # summed left to right (b holds the +1 that makes truncation floor + 1 for u > -1),
-        # clamped and truncated; the index + 1, in [-1, n + 1] ([1, n] for "clip").
-        u = q0 * m0
-        u = u + q1 * m1
-        u = u + q2 * m2
-        u = u + bd
-        if clip:
-            return int(min(max(np.floor(u), 1.0), np.float64(n)))
-        return int(min(max(u, -1.0), n + 1.0))
-
-    @jit  # type: ignore[misc]
-    def floor_corners(q: Any, M: Any, b: Any, n0: int, n1: int, n2: int, oob: int, out: Any) -> None:  # fmt: skip
-        first = 1 if oob == 1 else 0
-        clip = oob == 2
-        m00, m01, m02, b0 = M[0, 0], M[0, 1], M[0, 2], b[0]
-        m10, m11, m12, b1 = M[1, 0], M[1, 1], M[1, 2], b[1]
-        m20, m21, m22, b2 = M[2, 0], M[2, 1], M[2, 2], b[2]
-        for c in range(q.shape[1]):
-            q0 = q[0, c]
-            q1 = q[1, c]
-            q2 = q[2, c]
-            i = corner_axis(q0, q1, q2, m00, m01, m02, b0, n0, clip)
-            if not clip and not first < i <= n0:
-                continue
-            j = corner_axis(q0, q1, q2, m10, m11, m12, b1, n1, clip)
-            if not clip and not first < j <= n1:
-                continue
-            k = corner_axis(q0, q1, q2, m20, m21, m22, b2, n2, clip)
-            if not clip and not first < k <= n2:
-                continue
-            out[((i - 1) * n1 + (j - 1)) * n2 + (k - 1)] = True
-
-    @jit  # type: ignore[misc]
-    def resample(src: Any, M: Any, off: Any, n0: int, n1: int, n2: int, out: Any) -> None:
-        # scipy.ndimage.affine_transform(order=0, mode="constant", cval=0): source coordinate
-        # c = M @ (i, j, k) + off, summed left to right; outside when c < 0 or c > size - 1
-        # (no extension beyond the edge), else the nearest voxel floor(c + 0.5).
-        s0, s1, s2 = src.shape
-        for i in range(n0):
-            for j in range(n1):
-                a0 = M[0, 0] * i + M[0, 1] * j
-                a1 = M[1, 0] * i + M[1, 1] * j
-                a2 = M[2, 0] * i + M[2, 1] * j
-                for k in range(n2):
-                    c0 = a0 + M[0, 2] * k + off[0]
-                    if c0 < 0 or c0 > s0 - 1:
-                        continue
-                    c1 = a1 + M[1, 2] * k + off[1]
-                    if c1 < 0 or c1 > s1 - 1:
-                        continue
-                    c2 = a2 + M[2, 2] * k + off[2]
-                    if c2 < 0 or c2 > s2 - 1:
-                        continue
-                    i0 = np.int64(np.floor(c0 + 0.5))
-                    i1 = np.int64(np.floor(c1 + 0.5))
-                    i2 = np.int64(np.floor(c2 + 0.5))
-                    if src[i0, i1, i2]:
-                        out[(i * n1 + j) * n2 + k] = True
-
-    _JIT = {"voxelize": voxelize, "floor_corners": floor_corners, "resample": resample}
+    _JIT = {
+        "voxelize": nk.voxelize,
+        "floor_corners": nk.floor_corners,
+        "floor_corners_band": nk.floor_corners_band,
+        "mark_corners": nk.mark_corners,
+        "resample": nk.resample,
+    }
     return _JIT
 
 
@@ -156,7 +74,7 @@ def voxelize_points(
     p = np.asarray(points)
     if not jit or p.ndim != 2 or p.shape[1] != 3 or p.dtype not in (np.float32, np.float64):
         return None
-    out = np.zeros(int(np.prod(shape)), dtype=np.bool_)
+    out = np.zeros(int(np.prod(shape)) + 1, dtype=np.bool_)  # + 1: the dropped points' slot
     jit["voxelize"](
         np.ascontiguousarray(p),
         np.asarray(origin, dtype=np.float64),
@@ -167,11 +85,11 @@ def voxelize_points(
         OOB_CODES[out_of_bounds],
         out,
     )
-    return out.reshape(shape)
+    return out[:-1].reshape(shape)
 
 
 def floor_corners(
-    q: NDArray[np.float64],
+    q: NDArray[np.integer[Any]] | NDArray[np.floating[Any]],
     M: NDArray[np.float64],
     b: NDArray[np.float64],
     shape: tuple[int, int, int],
@@ -183,9 +101,9 @@ def floor_corners(
     jit = _compile()
     if not jit:
         return None
-    out = np.zeros(int(np.prod(shape)), dtype=np.bool_)
+    out = np.zeros(int(np.prod(shape)) + 1, dtype=np.bool_)  # + 1: the dropped corners' slot
     jit["floor_corners"](
-        np.ascontiguousarray(q, dtype=np.float64),
+        np.ascontiguousarray(q),
         np.ascontiguousarray(M, dtype=np.float64),
         np.ascontiguousarray(b, dtype=np.float64),
         int(shape[0]),
@@ -194,24 +112,69 @@ def floor_corners(
         OOB_CODES[out_of_bounds],
         out,
     )
-    return out.reshape(shape)
+    return out[:-1].reshape(shape)
+
+
+def floor_corners_band(
+    band: NDArray[np.int16],
+    M: NDArray[np.float64],
+    b: NDArray[np.float64],
+    packed: NDArray[np.uint8],
+    lo: NDArray[np.int64],
+    shape: tuple[int, int, int],
+    out_of_bounds: str,
+) -> NDArray[np.bool_] | None:
+    """:func:`floor_corners` of every filled lattice point, from the solid's boundary points
+    ``band`` (3, K) and the solid itself (``packed``: its box from ``lo``, ``np.packbits`` along
+    the last axis), under the conditions of :meth:`scdata.voxelize.CornerSet.band_rule_applies`
+    (``M`` a scaled rotation, voxel edge >= 5.5 lattice units, ``drop`` or ``drop_first``);
+    ``None`` when the compiled loop is not available (or a check of those conditions fails:
+    the caller then floors every kept corner)."""
+    jit = _compile()
+    if not jit:
+        return None
+    out = np.zeros(int(np.prod(shape)) + 1, dtype=np.bool_)  # + 1: the dropped corners' slot
+    M = np.ascontiguousarray(M, dtype=np.float64)
+    ok = jit["floor_corners_band"](
+        np.ascontiguousarray(band),
+        M,
+        np.ascontiguousarray(b, dtype=np.float64),
+        np.ascontiguousarray(np.linalg.inv(M)),
+        np.ascontiguousarray(packed, dtype=np.uint8),
+        np.ascontiguousarray(lo, dtype=np.int64),
+        int(shape[0]),
+        int(shape[1]),
+        int(shape[2]),
+        OOB_CODES[out_of_bounds],
+        out,
+    )
+    if not ok:  # a voxel's centre corner left it: outside the rule's conditions
+        return None
+    return out[:-1].reshape(shape)
 
 
 def resample_nearest(
-    source: NDArray[np.bool_],
+    packed: NDArray[np.uint8],
+    lo: NDArray[np.int64],
+    source_shape: tuple[int, int, int],
     matrix: NDArray[np.float64],
     offset: NDArray[np.float64],
     shape: tuple[int, int, int],
 ) -> NDArray[np.bool_] | None:
     """``scipy.ndimage.affine_transform(source, matrix, offset, output_shape=shape, order=0,
-    mode="constant", cval=0)`` of a boolean grid; ``None`` when the compiled loop is not
-    available."""
+    mode="constant", cval=0)`` of a boolean grid of ``source_shape``, given as its occupied box
+    from ``lo``, bits packed along the last axis (:attr:`scdata.grids.Occupancy.packed_box`);
+    ``None`` when the compiled loop is not available."""
     jit = _compile()
     if not jit:
         return None
     out = np.zeros(int(np.prod(shape)), dtype=np.bool_)
     jit["resample"](
-        np.ascontiguousarray(source, dtype=np.bool_),
+        np.ascontiguousarray(packed, dtype=np.uint8),
+        np.ascontiguousarray(lo, dtype=np.int64),
+        int(source_shape[0]),
+        int(source_shape[1]),
+        int(source_shape[2]),
         np.ascontiguousarray(matrix, dtype=np.float64),
         np.ascontiguousarray(offset, dtype=np.float64),
         int(shape[0]),

@@ -181,6 +181,12 @@ def binvox_solid(mesh: trimesh.Trimesh, dims: int = BINVOX_DIMS) -> Occupancy:
 #: Depth (in lattice units) beyond which a corner may be thinned to the 2^l lattice:
 #: (3/2 + sqrt(3)/2) * 2^l (the proof in CornerSet; a hair above it against rounding).
 _DEPTH_FACTOR = 1.5 + math.sqrt(3.0) / 2.0 + 1e-6
+#: The smallest view-voxel edge (lattice units) for CornerSet's boundary rule: its proof needs
+#: e / 2 > sqrt(3) + sqrt(3) / 2 = 2.598; 5.5 leaves 0.15 lattice units against rounding.
+_BAND_MIN_EDGE = 5.5
+#: Views of an object below that edge floored from every corner before CornerSet computes its
+#: thinning levels (a distance transform of the solid: ~1 s at 256^3, ~200 such views' worth).
+_UNTHINNED_VIEWS = 64
 
 
 @dataclass
@@ -206,31 +212,99 @@ class CornerSet:
     """
 
     solid: Occupancy
-    _levels: NDArray[np.uint8] = field(init=False, repr=False)
     _box: NDArray[np.int64] = field(init=False, repr=False)
     _kept: dict[int, NDArray[np.int16]] = field(default_factory=dict, init=False, repr=False)
-    _cols: dict[int, NDArray[np.float64]] = field(default_factory=dict, init=False, repr=False)
+    _cols: dict[int, NDArray[np.int16]] = field(default_factory=dict, init=False, repr=False)
+    _lazy: dict[str, Any] = field(default_factory=dict, init=False, repr=False)
     max_level: int = 4
 
     def __post_init__(self) -> None:
-        from scipy.ndimage import distance_transform_edt
+        self._box = self.solid.box
 
-        g = np.asarray(self.solid.grid, dtype=bool)
-        nz = np.argwhere(g.any(axis=(1, 2))), np.argwhere(g.any(axis=(0, 2)))
-        nz3 = np.argwhere(g.any(axis=(0, 1)))
-        if len(nz[0]) == 0:
-            self._box = np.zeros((2, 3), dtype=np.int64)
-            self._levels = np.zeros((0, 0, 0), dtype=np.uint8)
-            return
-        lo = np.array([nz[0].min(), nz[1].min(), nz3.min()])
-        hi = np.array([nz[0].max(), nz[1].max(), nz3.max()]) + 1
-        self._box = np.stack([lo, hi])
-        sub = np.pad(g[lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]], 1)
-        depth = distance_transform_edt(sub)[1:-1, 1:-1, 1:-1]  # 0 outside, else >= 1
-        levels = np.zeros(depth.shape, dtype=np.uint8)
-        for lev in range(1, self.max_level + 1):
-            levels[depth > _DEPTH_FACTOR * 2**lev] = lev
-        self._levels = levels
+    def _sub(self) -> NDArray[np.bool_]:
+        lo, hi = self._box
+        return np.asarray(self.solid.grid[lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]], bool)
+
+    @property
+    def _levels(self) -> NDArray[np.uint8]:
+        """Each filled corner's thinning level (the box's lattice points; computed once)."""
+        if "levels" not in self._lazy:
+            from scipy.ndimage import distance_transform_edt
+
+            if not (self._box[1] > self._box[0]).all():
+                self._lazy["levels"] = np.zeros((0, 0, 0), dtype=np.uint8)
+                return self._lazy["levels"]
+            depth = distance_transform_edt(np.pad(self._sub(), 1))[1:-1, 1:-1, 1:-1]
+            levels = np.zeros(depth.shape, dtype=np.uint8)  # depth: 0 outside, else >= 1
+            for lev in range(1, self.max_level + 1):
+                levels[depth > _DEPTH_FACTOR * 2**lev] = lev
+            self._lazy["levels"] = levels
+        return self._lazy["levels"]
+
+    @property
+    def boundary(self) -> NDArray[np.int16]:
+        """The solid's boundary corners (3, K) int16: filled lattice points with an empty point
+        (or the grid's outside) among their 26 neighbours (computed once)."""
+        if "boundary" not in self._lazy:
+            from scipy.ndimage import binary_erosion
+
+            sub = self._sub()
+            inner = binary_erosion(sub, np.ones((3, 3, 3), bool), border_value=0)
+            band = np.argwhere(sub & ~inner) + self._box[0]
+            self._lazy["boundary"] = np.ascontiguousarray(band.T.astype(np.int16))
+        return self._lazy["boundary"]
+
+    @property
+    def packed(self) -> NDArray[np.uint8]:
+        """The solid's box (from ``box[0]``), bits packed along the last axis (big-endian)."""
+        return self.solid.packed_box
+
+    def prepare(self) -> CornerSet:
+        """Compute the per-object parts of the boundary rule now (the boundary corners and the
+        packed solid) rather than at the first view; returns ``self``."""
+        _ = self.boundary, self.packed
+        return self
+
+    @property
+    def box(self) -> NDArray[np.int64]:
+        """(2, 3): the lattice box ``[lo, hi)`` holding every filled voxel."""
+        return self._box
+
+    def band_rule_applies(self, M: NDArray[np.float64], out_of_bounds: str) -> bool:
+        """Whether the boundary corners plus one lattice point per view voxel mark exactly the
+        voxels every corner marks, for the map ``u = M q + b`` from lattice points to view-voxel
+        coordinates.
+
+        Conditions: ``M`` is a rotation (or reflection) times ``1 / e``, the view voxel's edge
+        ``e >= 5.5`` lattice units, and the mask drops (``drop`` / ``drop_first``) rather than
+        clips. Then voxel ``V``'s preimage ``P`` is a cube of edge ``e``. Claim: some filled
+        corner floors into ``V`` iff a boundary corner does, or the lattice point ``q0``
+        nearest ``P``'s centre ``c`` is filled (``|q0 - c| <= sqrt(3)/2``). Proof: let ``p`` be
+        a filled corner in ``V``, and write points in ``P``'s own frame (coordinates ``y``,
+        ``P = {|y_i| <= e/2}``). (1) While some ``|y_i| > sqrt(3)``, step to the 26-neighbour
+        ``p + d`` whose direction is nearest the axis ``-sum sign(y_i) w_i`` of the octant
+        pointing back to ``c``: the 26 directions leave no spherical cap of radius over 27.57
+        degrees empty, and the octant's axis makes 54.74 degrees with each ``-sign(y_i) w_i``,
+        so every ``|y_i| > sqrt(3)`` shrinks by at least ``cos(82.31 deg) |d| > 0.13`` and every
+        other stays ``<= sqrt(3)``: the walk stays in ``P`` and ends within ``sqrt(3)`` of
+        ``c`` on every axis. (2) Then the rounded points of the segment to ``q0`` are
+        26-neighbours in turn and within ``sqrt(3) + sqrt(3)/2 < 2.6 < e/2`` of ``c`` on
+        every axis: inside ``P``. Every point after ``p`` lies at least 0.13 inside ``P``, far
+        above float rounding, so it floors into ``V`` with the exact arithmetic too. If every
+        point of this 26-path from ``p`` to ``q0`` is filled, ``q0`` is; otherwise the last
+        filled point before the first empty one is a boundary corner in ``V``. The converse is
+        plain: both kinds are filled corners, floored with the same arithmetic.
+        """
+        if out_of_bounds not in ("drop", "drop_first"):
+            return False
+        M = np.asarray(M, dtype=np.float64)
+        inv_e = float(np.linalg.norm(M[:, 0]))
+        if not (inv_e > 0 and np.isfinite(M).all()):
+            return False
+        G = (M.T @ M) / inv_e**2  # the identity for a scaled rotation or reflection
+        if not np.allclose(G, np.eye(3), rtol=0, atol=1e-9):
+            return False
+        return 1.0 / inv_e >= _BAND_MIN_EDGE
 
     @property
     def n_filled(self) -> int:
@@ -244,21 +318,33 @@ class CornerSet:
             lev += 1
         return lev
 
-    def columns(self, level: int) -> NDArray[np.float64]:
-        """:meth:`corners` as contiguous (3, K) float64 columns (cached): the per-view input."""
-        key = -1 - level
-        if key not in self._cols:
-            self._cols[key] = np.ascontiguousarray(self.corners(level).T, dtype=np.float64)
-        return self._cols[key]
+    def columns(self, level: int) -> NDArray[np.int16]:
+        """:meth:`corners` as contiguous (3, K) int16 columns (cached): the per-view input."""
+        if level not in self._cols:
+            self._cols[level] = np.ascontiguousarray(self.corners(level).T)
+        return self._cols[level]
+
+    def view_level(self, voxel_size: float) -> int:
+        """The thinning level a view of voxel edge ``voxel_size`` uses: :meth:`level_for`, or 0
+        (every corner, no distance transform) for an object's first few such views: a second
+        or so of distance transform pays off only over many views."""
+        level = self.level_for(voxel_size)
+        if level > 0 and "levels" not in self._lazy:
+            seen = self._lazy["unthinned_views"] = self._lazy.get("unthinned_views", 0) + 1
+            if seen <= _UNTHINNED_VIEWS:
+                return 0
+        return level
 
     def corners(self, level: int) -> NDArray[np.int16]:
         """Kept corner indices (K, 3) int16 of the solid's lattice at thinning ``level``."""
+        if level == 0 and level not in self._kept:  # every filled corner
+            self._kept[0] = (np.argwhere(self._sub()) + self._box[0]).astype(np.int16)
         if level not in self._kept:
             if self._levels.size == 0:
                 self._kept[level] = np.zeros((0, 3), dtype=np.int16)
                 return self._kept[level]
             lo, hi = self._box
-            solid = np.asarray(self.solid.grid[lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]])
+            solid = self._sub()
             lev = np.minimum(self._levels, level)
             keep = np.zeros(solid.shape, dtype=bool)
             for lv in range(level + 1):
@@ -285,15 +371,50 @@ def corner_occupancy(
     """
     if isinstance(corners, CornerSet):
         solid = corners.solid
-        q = corners.columns(corners.level_for(spec.voxel_size))
+        fast = _band_corners(corners, target_from_source, spec)
+        if fast is not None:
+            return fast
+        q = corners.columns(corners.view_level(spec.voxel_size))
     else:
         solid = corners
-        q = np.ascontiguousarray(np.argwhere(np.asarray(solid.grid, dtype=bool)).T, np.float64)
+        q = np.ascontiguousarray(np.argwhere(np.asarray(solid.grid, dtype=bool)).T)
     return _floor_corners(q, solid.spec, target_from_source, spec)
 
 
+def _corner_map(
+    source: GridSpec, target_from_source: NDArray[np.floating[Any]], spec: GridSpec
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(M, b)`` with ``u = M q + b`` for lattice point ``q`` of ``source``: ``spec``'s voxel
+    index + 1 before truncation (the +1 makes truncation toward zero floor + 1 for u > -1)."""
+    T = np.asarray(target_from_source, dtype=np.float64)
+    R, t = T[:3, :3], T[:3, 3]
+    h, s = source.voxel_size, spec.voxel_size
+    # u = (R (origin + q h) + t - view_origin) / s, per axis on contiguous columns (a (K, 3)
+    # matrix product is slower in numpy, and BLAS threads fight the render workers).
+    M = R * (h / s)
+    b = (R @ np.asarray(source.origin) + t - np.asarray(spec.origin)) / s + 1.0
+    return M, b
+
+
+def _band_corners(
+    corners: CornerSet, target_from_source: NDArray[np.floating[Any]], spec: GridSpec
+) -> NDArray[np.bool_] | None:
+    """The corner rule from the boundary corners (CornerSet.band_rule_applies), or ``None``
+    where it does not apply or the compiled loop is not available."""
+    from scdata import kernels
+
+    if kernels.backend() != "numba":
+        return None
+    M, b = _corner_map(corners.solid.spec, target_from_source, spec)
+    if not corners.band_rule_applies(M, spec.out_of_bounds):
+        return None
+    return kernels.floor_corners_band(
+        corners.boundary, M, b, corners.packed, corners.box[0], spec.shape, spec.out_of_bounds
+    )
+
+
 def _floor_corners(
-    q: NDArray[np.float64],
+    q: NDArray[np.integer[Any]],
     source: GridSpec,
     target_from_source: NDArray[np.floating[Any]],
     spec: GridSpec,
@@ -302,14 +423,7 @@ def _floor_corners(
     out = np.zeros(spec.shape, dtype=bool)
     if q.shape[1] == 0:
         return out
-    T = np.asarray(target_from_source, dtype=np.float64)
-    R, t = T[:3, :3], T[:3, 3]
-    h, s = source.voxel_size, spec.voxel_size
-    # u = (R (origin + q h) + t - view_origin) / s, per axis on contiguous columns (a (K, 3)
-    # matrix product is slower in numpy, and BLAS threads fight the render workers).
-    M = R * (h / s)
-    # +1: truncation toward zero then equals floor + 1 for every u > -1 (the only ones kept).
-    b = (R @ np.asarray(source.origin) + t - np.asarray(spec.origin)) / s + 1.0
+    M, b = _corner_map(source, target_from_source, spec)
     from scdata import kernels
 
     fast = kernels.floor_corners(q, M, b, spec.shape, spec.out_of_bounds)

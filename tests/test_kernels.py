@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 
 from scdata import kernels
 from scdata.grids import GridSpec, Occupancy, resample_occupancy
-from scdata.voxelize import CornerSet, corner_occupancy
+from scdata.voxelize import CornerSet, _corner_map, corner_occupancy
 
 pytestmark = pytest.mark.skipif(kernels.backend() != "numba", reason="numba not installed")
 
@@ -97,7 +97,8 @@ def test_resample_matches_scipy() -> None:
     for c in (-0.5, -1e-12, 0.0, 3.0, 3.0 + 1e-12, 3.4):
         off = np.array([c, 1.0, 1.0])
         ref = affine_transform(src.view(np.uint8), np.eye(3), off, output_shape=(1, 1, 1), order=0)
-        got = kernels.resample_nearest(src, np.eye(3), off, (1, 1, 1))
+        packed, lo = np.packbits(src, axis=2), np.zeros(3, np.int64)
+        got = kernels.resample_nearest(packed, lo, src.shape, np.eye(3), off, (1, 1, 1))
         assert got is not None and bool(got[0, 0, 0]) == bool(ref[0, 0, 0]), c
 
 
@@ -106,3 +107,80 @@ def test_numpy_fallback_runs(numpy_only: None) -> None:
     assert kernels.voxelize_points(np.zeros((2, 3)), (0, 0, 0), 1.0, (2, 2, 2), "drop") is None
     spec = GridSpec((-1.0, -1.0, -1.0), 1.0, (2, 2, 2))
     assert spec.voxelize(np.zeros((1, 3))).sum() == 1
+
+
+def _view_spec(occ: Occupancy, T: Any, edge: float, oob: str, rng: np.random.Generator) -> GridSpec:
+    """A 40^3 view grid of voxel edge ``edge`` solid voxels, near the solid's image under T."""
+    s = occ.spec.voxel_size * edge
+    centre = T[:3, :3] @ (np.asarray(occ.spec.origin) + 0.5 * occ.spec.voxel_size * 48) + T[:3, 3]
+    o = centre - s * np.array([20.0, 20.0, 18.0]) + rng.uniform(-3 * s, 3 * s, 3)
+    return GridSpec(tuple(o), s, (40, 40, 40), "t", oob)  # type: ignore[arg-type]
+
+
+def test_boundary_rule_marks_what_every_corner_marks() -> None:
+    """CornerSet's boundary rule (boundary corners + one corner per unmarked run) against every
+    corner: random solids with stray voxels, a slot and filled border faces; rotations and
+    reflections; both dropping masks; view voxels from the rule's 5.5 solid voxels up."""
+    rng = np.random.default_rng(7)
+    used = 0
+    for trial in range(60):
+        occ = _solid(rng)
+        occ.grid[:, 20:23, :] = False  # a slot through the solid
+        cs = CornerSet(occ)
+        T = _pose(rng)
+        if trial % 3 == 0:
+            T[:3, :3] = T[:3, :3] @ np.diag([1.0, 1.0, -1.0])  # a reflection
+        oob = ("drop_first", "drop")[trial % 2]
+        spec = _view_spec(occ, T, rng.uniform(5.5, 12.0), oob, rng)
+        M, _b = _corner_map(occ.spec, T, spec)
+        assert cs.band_rule_applies(M, oob)
+        got = corner_occupancy(cs, T, spec)
+        every = corner_occupancy(occ, T, spec)
+        np.testing.assert_array_equal(got, every)
+        if trial < 4:  # and the numpy code of every corner
+            np.testing.assert_array_equal(got, _numpy(corner_occupancy, occ, T, spec))
+        used += bool(every.any())
+    assert used > 40
+    assert cs.boundary.shape[1] < cs.n_filled / 2  # the rule floors far fewer corners
+
+
+def test_boundary_rule_conditions() -> None:
+    rng = np.random.default_rng(8)
+    occ = _solid(rng)
+    cs = CornerSet(occ)
+    R = Rotation.random(random_state=3).as_matrix()
+    assert cs.band_rule_applies(R / 6.0, "drop_first") and cs.band_rule_applies(R / 6.0, "drop")
+    assert not cs.band_rule_applies(R / 6.0, "clip")  # clipping piles outside corners on the faces
+    assert not cs.band_rule_applies(R / 5.0, "drop")  # view voxel under 5.5 solid voxels
+    assert not cs.band_rule_applies(R @ np.diag([1.0, 1.0, 1.2]) / 6.0, "drop")  # not a rotation
+    # the conditions matter: with view voxels as small as the solid's the rule is wrong or
+    # declines (a run's centre corner leaves its voxel) on these cases
+    wrong = 0
+    for _ in range(10):
+        T = _pose(rng)
+        spec = _view_spec(occ, T, 1.0, "drop_first", rng)
+        M, b = _corner_map(occ.spec, T, spec)
+        got = kernels.floor_corners_band(
+            cs.boundary, M, b, cs.packed, cs.box[0], spec.shape, "drop_first"
+        )
+        wrong += got is None or not np.array_equal(got, corner_occupancy(occ, T, spec))
+    assert wrong >= 5
+
+
+def test_small_view_voxels_use_every_corner_then_thinning(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Below the boundary rule's edge: every corner for an object's first views, then the
+    thinned corners once the distance transform pays; the same grids either way."""
+    import scdata.voxelize as vx
+
+    monkeypatch.setattr(vx, "_UNTHINNED_VIEWS", 2)
+    rng = np.random.default_rng(9)
+    occ = _solid(rng)
+    cs = CornerSet(occ)
+    thinned = []
+    for _ in range(4):
+        T = _pose(rng)
+        spec = _view_spec(occ, T, 4.2, "drop_first", rng)  # level 1 of the thinning
+        assert cs.level_for(spec.voxel_size) == 1
+        np.testing.assert_array_equal(corner_occupancy(cs, T, spec), corner_occupancy(occ, T, spec))
+        thinned.append("levels" in cs._lazy)  # the distance transform has run
+    assert thinned == [False, False, True, True]

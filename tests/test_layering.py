@@ -40,6 +40,7 @@ LAYERS: dict[str, int] = {
             "limits",
             "voxelize",
             "kernels",
+            "_numba_kernels",
         ),
         0,
     ),

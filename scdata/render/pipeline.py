@@ -144,9 +144,12 @@ class Timings:
     ground_truth_object_s: float = 0.0
     render_s: float = 0.0
     backproject_s: float = 0.0
+    #: the per-view ground truth: every convention's grids and Varley's flag (helper thread)
     ground_truth_views_s: float = 0.0
     #: CPU time of the per-view ground truth (its thread's): robust to other jobs on the machine
     ground_truth_views_cpu_s: float = 0.0
+    #: CPU time of compressing the shard's chunks as views arrive (the helper thread)
+    compress_cpu_s: float = 0.0
     write_s: float = 0.0
 
     def add(self, other: Timings) -> None:
@@ -344,17 +347,18 @@ def render_object(
 
     def ground_truth() -> float:
         t0 = time.perf_counter()
-        gt_box.append(
-            object_ground_truth(
-                lm.mesh, config.n_surface_points, config.occupancy_resolution, gt_rng
-            )
+        gt = object_ground_truth(
+            lm.mesh, config.n_surface_points, config.occupancy_resolution, gt_rng
         )
+        gt.corners.prepare()  # the corner rule's per-object part, before the first view
+        gt_box.append(gt)
         return time.perf_counter() - t0
 
-    def products(i: int, pts: NDArray[np.float32]) -> tuple[float, float]:
+    def products(i: int, pts: NDArray[np.float32]) -> tuple[float, float, float]:
         """Everything made from one view's partial cloud; fills row ``i`` of the arrays."""
         t2, c2 = time.perf_counter(), time.thread_time()
         rec = view_record(pts, gt_box[0], cfo[i], config.conventions, res)
+        t3, c3 = time.perf_counter(), time.thread_time()
         for c, vg in rec.grids.items():
             grids[c].set(i, vg.spec, vg.partial_surface, vg.gt_surface, vg.gt_filled)
         vpass[i], pvox[i], pin[i] = rec.varley_pass, rec.partial_voxels, rec.partial_in_gt
@@ -362,12 +366,13 @@ def render_object(
         for c, g in grids.items():
             for kind in GRID_KINDS:
                 compressors[f"grids/{c}/{kind}"].append(getattr(g, kind)[i])
-        return time.perf_counter() - t2, time.thread_time() - c2
+        return t3 - t2, c3 - c2, time.thread_time() - c3
 
-    def collect(f: Future[tuple[float, float]]) -> None:
-        wall, cpu = f.result()
+    def collect(f: Future[tuple[float, float, float]]) -> None:
+        wall, cpu, compress = f.result()
         t.ground_truth_views_s += wall
         t.ground_truth_views_cpu_s += cpu
+        t.compress_cpu_s += compress
         if on_view is not None:
             on_view()
 
@@ -380,7 +385,7 @@ def render_object(
     # only its own rows, so the result does not depend on the timing.
     with ThreadPoolExecutor(max_workers=1) as pool:
         gt_future = pool.submit(ground_truth)
-        pending: deque[Future[tuple[float, float]]] = deque()
+        pending: deque[Future[tuple[float, float, float]]] = deque()
         for i, view in enumerate(vs):
             wfo[i] = view.world_from_object
             cfo[i] = np.linalg.inv(cam_pose) @ wfo[i]
