@@ -6,9 +6,10 @@ Conventions (see docs/METRICS.md for the formulas and how other codebases name t
   point; ``d2`` = the same from each *ground-truth* point to the prediction.
 * Every distance is in the units of the input coordinates (metres in the camera frame, or unit
   cube units for normalised shapes). Nothing is multiplied by 1000: scale for display yourself.
-* Nearest neighbours come from pykdtree on **float64** copies of the inputs, so the squared
-  distances are exact float64 sums of squared coordinate differences (float32 inputs are
-  upcast first; their distances are those of the float32 coordinates, computed in float64).
+* Nearest neighbours are exact, on **float64** copies of the inputs (:mod:`scdata.metrics.nn`:
+  both directions in one compiled call; pykdtree without numba), so the squared distances are
+  exact float64 sums of squared coordinate differences (float32 inputs are upcast first; their
+  distances are those of the float32 coordinates, computed in float64).
 * Thresholds ``tau`` are Euclidean distances, compared as ``sqrt(d) < tau`` (strictly less, as
   Tatarchenko et al. 2019 and PoinTr); never applied to squared distances.
 """
@@ -22,13 +23,12 @@ from typing import Any, Literal, overload
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from scdata.metrics import nn
+
 #: Default F-score threshold: 0.01 in the units of the inputs (PoinTr's tau on unit shapes).
 DEFAULT_TAUS: tuple[float, ...] = (0.01,)
 #: Default upper percentile for the robust Hausdorff distance.
 DEFAULT_HAUSDORFF_PERCENTILE = 95.0
-#: pykdtree leaf size: 32 measured faster than the default 16 on 16,384-point clouds.
-_LEAFSIZE = 32
-
 OnInvalid = Literal["raise", "nan"]
 
 
@@ -68,54 +68,25 @@ def _as_taus(tau: float | Sequence[float], name: str = "tau") -> NDArray[np.floa
     return t
 
 
-# -- nearest neighbours -----------------------------------------------------------------------
-#: Cells per side of the coarse grid that orders points before KD-tree queries.
-_ORDER_CELLS = 16
-
-
-def _spatial_order(p: NDArray[np.float64]) -> NDArray[np.intp]:
-    """A permutation that groups points by coarse cell (16^3, row-major).
-
-    Only a performance device: querying a KD-tree in this order keeps consecutive queries in the
-    same tree branches (cache-friendly), which measured ~12% faster on 16,384-point clouds than
-    random (e.g. farthest-point-sampled) order, cost of the sort included. Results are unchanged.
-    The box comes from a subsample (cheap); points outside it are clipped into border cells.
-    """
-    sub = p[:: max(1, len(p) // 256)]
-    lo = sub.min(axis=0)
-    ext = float((sub.max(axis=0) - lo).max())
-    scale = _ORDER_CELLS / ext if ext > 0 else 0.0
-    if not np.isfinite(scale) or scale == 0.0:  # degenerate (or subnormal-sized) box
-        return np.arange(len(p))
-    with np.errstate(over="ignore"):  # far outliers overflow to inf, then clip to the border
-        q = np.clip((p - lo) * scale, 0, _ORDER_CELLS - 1).astype(np.int16)
-    key = (q[:, 0] * _ORDER_CELLS + q[:, 1]) * _ORDER_CELLS + q[:, 2]  # < 4096: fits int16
-    return np.argsort(key, kind="stable")  # radix sort for int16 keys
-
-
+# -- nearest neighbours (scdata.metrics.nn) -----------------------------------------------------
 def _nn_sq(query: NDArray[np.float64], reference: NDArray[np.float64]) -> NDArray[np.float64]:
-    from pykdtree.kdtree import KDTree  # light, but keep module import free of C extensions
-
-    d, _ = KDTree(reference, leafsize=_LEAFSIZE).query(query, k=1, sqr_dists=True)
-    return np.asarray(d, dtype=np.float64)
+    return nn.nn_sq(query, reference)
 
 
 def _terms_unordered(
     p: NDArray[np.float64], g: NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.intp], NDArray[np.intp]]:
-    """d1 and d2 in spatially sorted point order, with the two permutations used.
+    """d1 and d2 in a spatial point order, with the two permutations used.
 
     ``d1[i]`` belongs to ``p[order_p[i]]``; aggregates (means, maxima, counts) need no unsorting.
     """
-    op, og = _spatial_order(p), _spatial_order(g)
-    ps, gs = p[op], g[og]
-    return _nn_sq(ps, gs), _nn_sq(gs, ps), op, og
+    return nn.both_directions(p, g)
 
 
 def nn_sq_distances(query: ArrayLike, reference: ArrayLike) -> NDArray[np.float64]:
     """Squared Euclidean distance from each ``query`` point to its nearest ``reference`` point.
 
-    Exact (float64 KD-tree, pykdtree; OpenMP threads follow ``OMP_NUM_THREADS``). Shape (N,).
+    Exact (float64; :mod:`scdata.metrics.nn`, single-threaded). Shape (N,), input order.
     """
     return _nn_sq(as_points(query, "query"), as_points(reference, "reference"))
 
@@ -260,7 +231,7 @@ def point_metrics(
     percentile: float = DEFAULT_HAUSDORFF_PERCENTILE,
     on_invalid: OnInvalid = "raise",
 ) -> PointScores:
-    """Chamfer L1/L2, directional means, Hausdorff and F-scores from ONE pair of KD-tree queries.
+    """Chamfer L1/L2, directional means, Hausdorff and F-scores from ONE pair of NN queries.
 
     The fast path for scoring. ``taus`` are Euclidean thresholds in input units. Bad *point
     clouds* (wrong shape or dtype, empty, NaN / inf) raise ``ValueError`` with
