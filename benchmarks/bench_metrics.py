@@ -4,17 +4,22 @@
 
 Compares, in one run and on the same synthetic samples:
 
-* ``scdata``: :func:`scdata.metrics.point_metrics` (one pair of pykdtree float64 queries gives
-  chamfer L1/L2, F-score, Hausdorff) + :func:`scdata.metrics.jaccard` on a probability grid;
+* ``scdata``: :func:`scdata.metrics.point_metrics` (both directional NN queries in one compiled
+  call, :mod:`scdata.metrics.nn`, give chamfer L1/L2, F-score, Hausdorff) +
+  :func:`scdata.metrics.jaccard` on a probability grid;
+* ``pykdtree``: the same functions on their fallback path (``SCDATA_NO_NUMBA=1``: two pykdtree
+  float64 queries, what scdata ran before issue 16), so the speed-up shows in the same run;
 * ``open3d``: the straightforward version: ``PointCloud.compute_point_cloud_distance`` in both
   directions (including the numpy -> Open3D conversion) + numpy for chamfer, F-score, Jaccard.
 
 Each configuration runs in a fresh subprocess with ``OMP_NUM_THREADS`` set (pykdtree and Open3D
-use OpenMP, which reads it at start-up): 1 thread, 2 threads, and 2 single-threaded processes
-side by side (how a joblib scorer over samples runs). Peak RSS before / after the timed loop
+use OpenMP, which reads it at start-up; scdata's compiled path is single-threaded): 1 thread,
+2 threads, and 2 single-threaded processes side by side (how a joblib scorer over samples runs:
+loky limits each worker's OpenMP threads the same way). Peak RSS before / after the timed loop
 shows whether memory stays flat. Prints samples/s per configuration and the scdata / open3d
 ratio, plus samples per CPU-second of the single-threaded runs (robust to other jobs sharing
-the machine). Target (issue 4): >= 110 samples/s on 2 cores.
+the machine), and the goal row of issue 16: 2 processes >= 150 samples/s and >= 2.5x Open3D,
+both measured in this run.
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ from numpy.typing import NDArray
 N_POINTS = 16_384
 TAU = 0.01
 RES = 40
+MODES = ("scdata", "pykdtree", "open3d")
 
 
 def make_sample(seed: int) -> tuple[NDArray[np.float64], NDArray[np.float64], Any, Any]:
@@ -91,13 +97,22 @@ def _maxrss_mb() -> float:
 
 
 def worker(mode: str, n_samples: int, repeats: int, seed0: int) -> dict[str, Any]:
-    fn = score_scdata if mode == "scdata" else score_open3d
+    fn = score_open3d if mode == "open3d" else score_scdata
+    if mode == "scdata":
+        from scdata.metrics import nn
+
+        if nn.backend() != "numba":
+            raise RuntimeError("scdata's compiled NN path is not available (numba missing?)")
     samples = [make_sample(seed0 + i) for i in range(n_samples)]
     for s in samples[:3]:
-        fn(*s)  # warm-up (imports, OpenMP pool)
+        fn(*s)  # warm-up (imports, compiled code, OpenMP pool)
     rss0 = _maxrss_mb()
+    # wait for the parent's "go": processes that run side by side start timing together
+    print("ready", flush=True)
+    sys.stdin.readline()
     rates, cpu_rates = [], []
     results: list[dict[str, float]] = []
+    start = time.monotonic()  # system-wide clock: comparable across the worker processes
     for _ in range(repeats):
         t0, c0 = time.perf_counter(), time.process_time()
         results = [fn(*s) for s in samples]
@@ -108,35 +123,60 @@ def worker(mode: str, n_samples: int, repeats: int, seed0: int) -> dict[str, Any
         "rate": float(np.median(rates)),
         "rates": rates,
         "cpu_rate": float(np.median(cpu_rates)),
+        "start": start,
+        "stop": time.monotonic(),
+        "scored": n_samples * repeats,
         "rss_before_mb": rss0,
         "rss_after_mb": _maxrss_mb(),
         "results": results,
     }
 
 
-def _spawn(mode: str, threads: int, n: int, repeats: int, seed0: int) -> subprocess.Popen[str]:
+def _run(
+    mode: str, threads: int, parts: list[tuple[int, int]], repeats: int
+) -> list[dict[str, Any]]:
+    """Run one worker per ``(n_samples, seed0)`` part at the same time; their reports."""
     env = dict(os.environ, OMP_NUM_THREADS=str(threads))
-    cmd = [sys.executable, __file__, "--worker", mode, "--samples", str(n)]
-    cmd += ["--repeats", str(repeats), "--seed", str(seed0)]
-    return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, text=True)
-
-
-def _collect(procs: list[subprocess.Popen[str]]) -> list[dict[str, Any]]:
+    env.pop("SCDATA_NO_NUMBA", None)
+    if mode == "pykdtree":
+        env["SCDATA_NO_NUMBA"] = "1"  # scdata's fallback: the pre-issue-16 pykdtree path
+    procs = []
+    for n, seed0 in parts:
+        cmd = [sys.executable, __file__, "--worker", mode, "--samples", str(n)]
+        cmd += ["--repeats", str(repeats), "--seed", str(seed0)]
+        procs.append(
+            subprocess.Popen(cmd, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        )
+    for p in procs:  # every worker has its samples and is warm ...
+        assert p.stdout is not None
+        if p.stdout.readline().strip() != "ready":
+            raise RuntimeError(f"benchmark worker ({mode}) failed before timing")
+    for p in procs:  # ... then all start timing at once
+        assert p.stdin is not None
+        p.stdin.write("go\n")
+        p.stdin.flush()
     out = []
     for p in procs:
         stdout, _ = p.communicate()
         if p.returncode != 0:
-            raise RuntimeError(f"benchmark worker failed with exit code {p.returncode}")
+            raise RuntimeError(f"benchmark worker ({mode}) failed with exit code {p.returncode}")
         out.append(json.loads(stdout.strip().splitlines()[-1]))
     return out
+
+
+def _together_rate(reports: list[dict[str, Any]]) -> float:
+    """Samples scored by all the workers / the wall time from the first start to the last stop."""
+    wall = max(r["stop"] for r in reports) - min(r["start"] for r in reports)
+    return sum(r["scored"] for r in reports) / wall
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--samples", type=int, default=60)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds of the goal row")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--worker", choices=["scdata", "open3d"], help=argparse.SUPPRESS)
+    ap.add_argument("--worker", choices=MODES, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.worker:
         print(json.dumps(worker(a.worker, a.samples, a.repeats, a.seed)))
@@ -146,49 +186,53 @@ def main() -> None:
           f"{a.samples} samples x {a.repeats} repeats (median); cpu_count={os.cpu_count()}")  # fmt: skip
     table: dict[tuple[str, str], float] = {}
     ref: dict[str, list[dict[str, float]]] = {}
-    for mode in ("scdata", "open3d"):
+    for mode in MODES:
         for threads in (1, 2):
-            (r,) = _collect([_spawn(mode, threads, a.samples, a.repeats, a.seed)])
+            (r,) = _run(mode, threads, [(a.samples, a.seed)], a.repeats)
             table[(mode, f"1 proc x {threads} thr")] = r["rate"]
             if threads == 1:
                 table[(mode, "per CPU-second")] = r["cpu_rate"]
             ref.setdefault(mode, r["results"])
-            print(f"  {mode:7s} 1 proc x {threads} thread(s): {r['rate']:7.1f} samples/s  "
+            print(f"  {mode:8s} 1 proc x {threads} thread(s): {r['rate']:7.1f} samples/s  "
                   f"(repeats {', '.join(f'{x:.1f}' for x in r['rates'])}; "
                   f"peak RSS {r['rss_before_mb']:.0f} -> {r['rss_after_mb']:.0f} MB)")  # fmt: skip
-        # two single-threaded processes on disjoint halves, running at the same time
-        half = a.samples // 2
-        rs = _collect(
-            [
-                _spawn(mode, 1, half, a.repeats, a.seed),
-                _spawn(mode, 1, half, a.repeats, a.seed + half),
-            ]
-        )
-        rate = sum(r["rate"] for r in rs)
-        table[(mode, "2 procs x 1 thr")] = rate
-        print(f"  {mode:7s} 2 procs x 1 thread    : {rate:7.1f} samples/s")
 
-    # the two implementations must agree before their speeds mean anything
-    worst = 0.0
-    for x, y in zip(ref["scdata"], ref["open3d"]):
-        for k in x:
-            worst = max(worst, abs(x[k] - y[k]))
-    print(f"max |scdata - open3d| over all metrics and samples: {worst:.2e}")
+    # the implementations must agree before their speeds mean anything
+    for other in ("pykdtree", "open3d"):
+        worst = 0.0
+        for x, y in zip(ref["scdata"], ref[other]):
+            for k in x:
+                worst = max(worst, abs(x[k] - y[k]))
+        print(f"max |scdata - {other}| over all metrics and samples: {worst:.2e}")
 
-    print("\nconfiguration        scdata/s  open3d/s  ratio")
+    # The goal row: two single-threaded processes on disjoint halves, started together, rate =
+    # samples / wall time of both. Rounds interleave the modes so that other jobs on the machine
+    # slow all of them alike; the goal uses the medians over rounds.
+    half = a.samples // 2
+    parts = [(half, a.seed), (a.samples - half, a.seed + half)]
+    two: dict[str, list[float]] = {m: [] for m in MODES}
+    for i in range(a.rounds):
+        for mode in MODES:
+            two[mode].append(_together_rate(_run(mode, 1, parts, a.repeats)))
+        print(f"  round {i + 1}, 2 procs x 1 thread: "
+              + ", ".join(f"{m} {two[m][-1]:.1f}" for m in MODES)
+              + f" samples/s; scdata / open3d {two['scdata'][-1] / two['open3d'][-1]:.2f}x")  # fmt: skip
+    for mode in MODES:
+        table[(mode, "2 procs x 1 thr")] = float(np.median(two[mode]))
+
+    print("\nconfiguration        scdata/s  pykdtree/s  open3d/s  vs pykdtree  vs open3d")
     for cfg in ("1 proc x 1 thr", "1 proc x 2 thr", "2 procs x 1 thr", "per CPU-second"):
-        s, o = table[("scdata", cfg)], table[("open3d", cfg)]
-        print(f"{cfg:18s} {s:9.1f} {o:9.1f} {s / o:6.2f}x")
-    two = table[("scdata", "2 procs x 1 thr")]
-    ratio2 = two / table[("open3d", "2 procs x 1 thr")]
+        s, k, o = (table[(m, cfg)] for m in MODES)
+        print(f"{cfg:18s} {s:9.1f} {k:11.1f} {o:9.1f} {s / k:11.2f}x {s / o:9.2f}x")
+    rate2 = table[("scdata", "2 procs x 1 thr")]
+    ratio2 = float(np.median([x / y for x, y in zip(two["scdata"], two["open3d"])]))
+    met = rate2 >= 150 and ratio2 >= 2.5
     print(
-        f"goals (issue 16): 2 processes {two:.1f} samples/s / 150 = {two / 150:.2f}; "
-        f"scdata / open3d {ratio2:.2f}x / 2.5 = {ratio2 / 2.5:.2f}"
+        f"goal row (issue 16), 2 processes, median of {a.rounds} rounds: {rate2:.1f} samples/s "
+        f"/ 150 = {rate2 / 150:.2f}; scdata / open3d {ratio2:.2f}x / 2.5 = {ratio2 / 2.5:.2f} "
+        f"({'met' if met else 'NOT met'} in this run)"
     )
-    best = max(v for (m, c), v in table.items() if m == "scdata" and c != "per CPU-second")
     cpu = table[("scdata", "per CPU-second")]
-    print(f"best scdata wall-clock: {best:.1f} samples/s (target >= 110 on 2 cores: "
-          f"{'met' if best >= 110 else 'NOT met'} here)")  # fmt: skip
     print(
         f"scdata per CPU-second x 2 cores = {2 * cpu:.1f} samples/s: the 2-core figure when the "
         "cores are not shared (wall-clock rates above drop when other jobs use the CPUs)"
