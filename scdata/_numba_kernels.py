@@ -200,20 +200,50 @@ def floor_corners_band(q: Any, M: Any, b: Any, Minv: Any, packed: Any, lo: Any, 
     return True
 
 
+@jit(inline="always")  # type: ignore[misc]
+def k_range(c: float, m: float, low: float, high: float, n: int) -> tuple[int, int]:
+    # The k in [0, n) with low <= c + m k <= high, widened by 2 on each side (the caller
+    # checks every k exactly; this only skips the ones that cannot pass).
+    if m == 0.0:
+        return (0, n) if low <= c <= high else (0, 0)
+    t0 = (low - c) / m
+    t1 = (high - c) / m
+    if t0 > t1:
+        t0, t1 = t1, t0
+    k0 = max(int(max(np.floor(t0), -4.0)) - 2, 0)  # (clamped before the int conversion)
+    k1 = min(int(min(np.ceil(t1), n + 4.0)) + 3, n)
+    return k0, max(k0, k1)
+
+
 @jit  # type: ignore[misc]
 def resample(packed: Any, lo: Any, s0: int, s1: int, s2: int, M: Any, off: Any, n0: int, n1: int, n2: int, out: Any) -> None:  # fmt: skip
     # scipy.ndimage.affine_transform(order=0, mode="constant", cval=0): source coordinate
     # c = M @ (i, j, k) + off, summed left to right; outside when c < 0 or c > size - 1
     # (no extension beyond the edge), else the nearest voxel floor(c + 0.5), read from the
-    # source's occupied box, bits packed (``bit``).
+    # source's occupied box, bits packed (``bit``). Per row, only the k whose coordinates can
+    # reach the box are visited.
     e0, e1, e2 = s0 - 1.0, s1 - 1.0, s2 - 1.0
+    b0 = packed.shape[0]
+    b1 = packed.shape[1]
+    b2 = packed.shape[2] * 8
+    if b0 == 0 or b1 == 0 or b2 == 0:
+        return
+    # coordinates whose nearest voxel lies in the box, within the grid's [0, size - 1]
+    l0, h0 = max(0.0, lo[0] - 0.5), min(e0, lo[0] + b0 - 0.5)
+    l1, h1 = max(0.0, lo[1] - 0.5), min(e1, lo[1] + b1 - 0.5)
+    l2, h2 = max(0.0, lo[2] - 0.5), min(e2, lo[2] + b2 - 0.5)
     for i in range(n0):
         for j in range(n1):
             a0 = M[0, 0] * i + M[0, 1] * j
             a1 = M[1, 0] * i + M[1, 1] * j
             a2 = M[2, 0] * i + M[2, 1] * j
+            r0, r1 = k_range(a0 + off[0], M[0, 2], l0, h0, n2)
+            t0, t1 = k_range(a1 + off[1], M[1, 2], l1, h1, n2)
+            r0, r1 = max(r0, t0), min(r1, t1)
+            t0, t1 = k_range(a2 + off[2], M[2, 2], l2, h2, n2)
+            r0, r1 = max(r0, t0), min(r1, t1)
             row = (i * n1 + j) * n2
-            for k in range(n2):
+            for k in range(r0, r1):
                 c0 = a0 + M[0, 2] * k + off[0]
                 c1 = a1 + M[1, 2] * k + off[1]
                 c2 = a2 + M[2, 2] * k + off[2]

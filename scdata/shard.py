@@ -128,7 +128,7 @@ class ViewGrids:
         self.gt_filled[v] = pack_grid(gt_filled)
 
 
-def _deflate_chunk(block: NDArray[Any], level: int, shuffle: bool) -> bytes:
+def _deflate_chunk(block: NDArray[Any], shuffle: bool) -> bytes:
     """One chunk through HDF5's ``shuffle`` then ``deflate`` filters, as the library applies
     them (H5Z_filter_shuffle: byte k of every element together; H5Z_filter_deflate: zlib's
     ``compress2`` stream), so it can be stored with ``write_direct_chunk`` and read by any
@@ -136,7 +136,23 @@ def _deflate_chunk(block: NDArray[Any], level: int, shuffle: bool) -> bytes:
     the GIL, which would stall the render thread; ``zlib.compress`` releases it."""
     b = np.ascontiguousarray(block)
     raw = b.view(np.uint8).reshape(-1, b.itemsize).T.tobytes() if shuffle else b.tobytes()
-    return zlib.compress(raw, level)
+    return _deflate(raw)
+
+
+def _deflate(raw: bytes) -> bytes:
+    """A zlib stream of ``raw`` (what HDF5's deflate filter stores), made fast.
+
+    ISA-L (python-isal, a wrapper of Intel's ISA-L) level 3 writes standard zlib streams 9x
+    faster than zlib level 4 at +1.8% size (the points of a 726-view torus shard: 0.674 vs 0.662
+    of the shuffled bytes; 341 vs 37 MB/s, ``benchmarks/bench_render.py`` records the shard
+    size); zlib level 1 (0.666, 72 MB/s) where isal is not installed. Both release the GIL.
+    The filter pipeline still records gzip level 4: a level is not needed to inflate.
+    """
+    try:
+        from isal import isal_zlib
+    except ImportError:
+        return zlib.compress(raw, 1)
+    return bytes(isal_zlib.compress(raw, 3))
 
 
 class ChunkCompressor:
@@ -192,7 +208,7 @@ class ChunkCompressor:
         self._pending, self._n_pending = [], 0
 
     def _compress(self, block: NDArray[Any]) -> bytes:
-        return _deflate_chunk(block, int(_COMPRESSION["compression_opts"]), _COMPRESSION["shuffle"])
+        return _deflate_chunk(block, _COMPRESSION["shuffle"])
 
 
 @dataclass

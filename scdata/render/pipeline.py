@@ -61,6 +61,13 @@ from scdata.voxelize import BINVOX_METHOD
 #: the shard keeps anyway): enough to hide the object's ground truth (a 256^3 solid: seconds)
 #: behind the renders of a protocol object.
 PIPELINE_DEPTH = 1024
+#: Once the object's ground truth is done, views go to the helper thread as depth images (1.2
+#: MB each) while fewer than this many wait, so that it back-projects them too; beyond that,
+#: and before, this thread back-projects and queues the partial cloud instead.
+DEPTH_QUEUE = 16
+#: what the helper thread reports per view: back-projection s (when it did it), ground truth s,
+#: its CPU s, compression CPU s
+_ViewTimes = tuple[float, float, float, float]
 
 
 @dataclass(frozen=True)
@@ -354,8 +361,21 @@ def render_object(
         gt_box.append(gt)
         return time.perf_counter() - t0
 
-    def products(i: int, pts: NDArray[np.float32]) -> tuple[float, float, float]:
-        """Everything made from one view's partial cloud; fills row ``i`` of the arrays."""
+    def cloud(i: int, depth: NDArray[np.float32]) -> NDArray[np.float32]:
+        """View ``i``'s partial cloud from its depth image (sensor noise first, if any)."""
+        if config.noise is not None:
+            depth = apply_depth_noise(depth, K.fx, config.noise, noise_rngs[i])
+        partials[i] = pts = backproject_depth(depth, K)
+        return pts
+
+    def products_from_depth(i: int, depth: NDArray[np.float32]) -> _ViewTimes:
+        t1 = time.perf_counter()
+        pts = cloud(i, depth)
+        return products(i, pts, time.perf_counter() - t1)
+
+    def products(i: int, pts: NDArray[np.float32], backproject_s: float = 0.0) -> _ViewTimes:
+        """Everything made from one view's partial cloud; fills row ``i`` of the arrays.
+        Returns (back-projection s, ground truth s, its CPU s, compression CPU s)."""
         t2, c2 = time.perf_counter(), time.thread_time()
         rec = view_record(pts, gt_box[0], cfo[i], config.conventions, res)
         t3, c3 = time.perf_counter(), time.thread_time()
@@ -366,10 +386,11 @@ def render_object(
         for c, g in grids.items():
             for kind in GRID_KINDS:
                 compressors[f"grids/{c}/{kind}"].append(getattr(g, kind)[i])
-        return t3 - t2, c3 - c2, time.thread_time() - c3
+        return backproject_s, t3 - t2, c3 - c2, time.thread_time() - c3
 
-    def collect(f: Future[tuple[float, float, float]]) -> None:
-        wall, cpu, compress = f.result()
+    def collect(f: Future[_ViewTimes]) -> None:
+        backproject, wall, cpu, compress = f.result()
+        t.backproject_s += backproject
         t.ground_truth_views_s += wall
         t.ground_truth_views_cpu_s += cpu
         t.compress_cpu_s += compress
@@ -385,7 +406,7 @@ def render_object(
     # only its own rows, so the result does not depend on the timing.
     with ThreadPoolExecutor(max_workers=1) as pool:
         gt_future = pool.submit(ground_truth)
-        pending: deque[Future[tuple[float, float, float]]] = deque()
+        pending: deque[Future[_ViewTimes]] = deque()
         for i, view in enumerate(vs):
             wfo[i] = view.world_from_object
             cfo[i] = np.linalg.inv(cam_pose) @ wfo[i]
@@ -393,13 +414,15 @@ def render_object(
             depth = renderer.render_depth(cfo[i])
             t1 = time.perf_counter()
             t.render_s += t1 - t0
-            if config.noise is not None:
-                depth = apply_depth_noise(depth, K.fx, config.noise, noise_rngs[i])
-            partials[i] = pts = backproject_depth(depth, K)
-            t.backproject_s += time.perf_counter() - t1
             while pending and (len(pending) >= PIPELINE_DEPTH or pending[0].done()):
                 collect(pending.popleft())  # (also keeps the progress bar moving)
-            pending.append(pool.submit(products, i, pts))
+            if gt_future.done() and len(pending) < DEPTH_QUEUE:
+                # the helper keeps up: it back-projects too, and this thread only renders
+                pending.append(pool.submit(products_from_depth, i, depth))
+            else:  # the helper is busy (the object's ground truth): queue the small cloud
+                pts = cloud(i, depth)
+                t.backproject_s += time.perf_counter() - t1
+                pending.append(pool.submit(products, i, pts))
         t.ground_truth_object_s = gt_future.result()
         while pending:
             collect(pending.popleft())

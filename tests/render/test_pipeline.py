@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pytest
 import trimesh
 
 from scdata.render.pipeline import RenderConfig, render_objects, shard_status, sources_from_paths
@@ -109,3 +111,19 @@ def test_same_result_whatever_jobs(tmp_path: Path) -> None:
 
 
 # SIGKILL-then-rerun at five points of a render run: tests/test_faults.py.
+
+
+def test_same_result_whichever_thread_back_projects(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Views back-projected (and noised) by the render thread or by the helper thread, or the
+    object's ground truth ready at once or late: the same shards."""
+    import scdata.render.pipeline as pl
+    from scdata.render.noise import NoiseConfig
+
+    meshes = write_meshes(tmp_path / "m", n_good=2)
+    cfg = replace(CFG, noise=NoiseConfig())
+    for name, depth_queue in (("render", 0), ("helper", 10_000)):
+        monkeypatch.setattr(pl, "DEPTH_QUEUE", depth_queue)
+        render_objects(sources_from_paths([meshes]), tmp_path / name, cfg, jobs=1, progress=False)
+    assert_same_shard_dirs(tmp_path / "render", tmp_path / "helper")
