@@ -96,8 +96,9 @@ def leaf_box(X: Any, Y: Any, Z: Any, s: int, e: int, out: Any) -> None:
 
 @jit
 def build(P: Any, leafsize: int) -> Any:
-    # returns (order, X, Y, Z, left, right, start, end, box): points in tree order (SoA),
-    # order[i] = the input row of point i; node arrays (left = -1 for a leaf); exact boxes
+    # returns (order, X, Y, Z, left, right, start, end, scan_end, box): points in tree order
+    # (SoA), order[i] = the input row of point i; node arrays (left = -1 for a leaf; a leaf of
+    # equal points is scanned up to scan_end = start + 1 only); exact boxes
     n = P.shape[0]
     codes, idx = morton_order(P)
     X = np.empty(n)
@@ -113,10 +114,11 @@ def build(P: Any, leafsize: int) -> Any:
     right = np.full(cap, -1, np.int32)
     start = np.empty(cap, np.int32)
     end = np.empty(cap, np.int32)
+    scan_end = np.empty(cap, np.int32)
     st_node = np.empty(cap, np.int32)
     st_bit = np.empty(cap, np.int32)
     box = np.empty(6)
-    start[0], end[0] = 0, n
+    start[0], end[0], scan_end[0] = 0, n, n
     nn = 1
     st_node[0], st_bit[0] = 0, 3 * bits - 1
     sp = 1
@@ -145,7 +147,10 @@ def build(P: Any, leafsize: int) -> Any:
             leaf_box(X, Y, Z, s, e, box)
             w0, w1, w2 = box[3] - box[0], box[4] - box[1], box[5] - box[2]
             if w0 == 0.0 and w1 == 0.0 and w2 == 0.0:
-                continue  # all points equal: one leaf, whatever its size
+                # all points equal: one leaf, whatever its size, whose first point gives
+                # every distance to it (a collapsed prediction costs one point, not N)
+                scan_end[node] = s + 1
+                continue
             if w0 >= w1 and w0 >= w2:
                 o = np.argsort(X[s:e], kind="mergesort")
             elif w1 >= w2:
@@ -162,6 +167,7 @@ def build(P: Any, leafsize: int) -> Any:
         nn += 2
         left[node], right[node] = a, b
         start[a], end[a], start[b], end[b] = s, m, m, e
+        scan_end[a], scan_end[b] = m, e
         st_node[sp], st_bit[sp] = b, bit - 1
         st_node[sp + 1], st_bit[sp + 1] = a, bit - 1
         sp += 2
@@ -174,7 +180,7 @@ def build(P: Any, leafsize: int) -> Any:
             for c in range(3):
                 bb[node, c] = min(bb[a, c], bb[b, c])
                 bb[node, c + 3] = max(bb[a, c + 3], bb[b, c + 3])
-    return idx, X, Y, Z, left[:nn], right[:nn], start[:nn], end[:nn], bb
+    return idx, X, Y, Z, left[:nn], right[:nn], start[:nn], end[:nn], scan_end[:nn], bb
 
 
 @inline
@@ -207,8 +213,8 @@ def scan(qx: Any, qy: Any, qz: Any, best: Any, X: Any, Y: Any, Z: Any, s: int, e
 @jit
 def query(Q: Any, R: Any, out: Any) -> None:
     # out[i] = squared distance from query point i (tree order of Q) to its nearest in R
-    QX, QY, QZ, qleft, qstart, qend, qbb = Q
-    X, Y, Z, left, right, start, end, bb = R
+    QX, QY, QZ, qleft, qstart, qend, qscan, qbb = Q  # qscan: the query tree's scan_end
+    X, Y, Z, left, right, start, end, bb = R  # end: scan_end of the reference tree
     st = np.empty(left.shape[0] + 1, np.int32)
     stlb = np.empty(left.shape[0] + 1)
     qx = np.empty(group)
@@ -219,8 +225,9 @@ def query(Q: Any, R: Any, out: Any) -> None:
         if qleft[leaf] >= 0:
             continue
         g = qbb[leaf]
-        for s in range(qstart[leaf], qend[leaf], group):
-            n = min(group, qend[leaf] - s)
+        last = qscan[leaf]  # a leaf of equal points is answered for its first point only
+        for s in range(qstart[leaf], last, group):
+            n = min(group, last - s)
             for k in range(group):  # a short group is padded with copies of its first point
                 r = s + k if k < n else s
                 qx[k], qy[k], qz[k] = QX[r], QY[r], QZ[r]
@@ -251,25 +258,27 @@ def query(Q: Any, R: Any, out: Any) -> None:
                 sp += 1
             for k in range(n):
                 out[s + k] = best[k]
+        for i in range(last, qend[leaf]):
+            out[i] = out[qstart[leaf]]
 
 
 @jit
 def both(P: Any, G: Any, leafsize: int) -> Any:
-    po, PX, PY, PZ, pl, pr, ps, pe, pbb = build(P, leafsize)
-    go, GX, GY, GZ, gl, gr, gs, ge, gbb = build(G, leafsize)
+    po, PX, PY, PZ, pl, pr, ps, pe, pse, pbb = build(P, leafsize)
+    go, GX, GY, GZ, gl, gr, gs, ge, gse, gbb = build(G, leafsize)
     d1 = np.empty(P.shape[0])
     d2 = np.empty(G.shape[0])
-    query((PX, PY, PZ, pl, ps, pe, pbb), (GX, GY, GZ, gl, gr, gs, ge, gbb), d1)
-    query((GX, GY, GZ, gl, gs, ge, gbb), (PX, PY, PZ, pl, pr, ps, pe, pbb), d2)
+    query((PX, PY, PZ, pl, ps, pe, pse, pbb), (GX, GY, GZ, gl, gr, gs, gse, gbb), d1)
+    query((GX, GY, GZ, gl, gs, ge, gse, gbb), (PX, PY, PZ, pl, pr, ps, pse, pbb), d2)
     return d1, d2, po, go
 
 
 @jit
 def one(P: Any, G: Any, leafsize: int) -> Any:
-    po, PX, PY, PZ, pl, _, ps, pe, pbb = build(P, leafsize)
-    _, GX, GY, GZ, gl, gr, gs, ge, gbb = build(G, leafsize)
+    po, PX, PY, PZ, pl, _, ps, pe, pse, pbb = build(P, leafsize)
+    _, GX, GY, GZ, gl, gr, gs, _, gse, gbb = build(G, leafsize)
     d1 = np.empty(P.shape[0])
-    query((PX, PY, PZ, pl, ps, pe, pbb), (GX, GY, GZ, gl, gr, gs, ge, gbb), d1)
+    query((PX, PY, PZ, pl, ps, pe, pse, pbb), (GX, GY, GZ, gl, gr, gs, gse, gbb), d1)
     out = np.empty_like(d1)
     out[po] = d1
     return out

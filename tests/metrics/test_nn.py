@@ -55,6 +55,10 @@ def cases() -> list[tuple[str, np.ndarray, np.ndarray]]:
     out.append(("duplicates", dup, rng.normal(size=(600, 3))))
     out.append(("sub-grid cluster", clus, clus[::-1] + 1e-10))
     out.append(("all equal", np.zeros((100, 3)), np.ones((50, 3))))
+    # a collapsed prediction (one leaf of equal points, answered and scanned for one point)
+    out.append(("collapsed pred", np.zeros((700, 3)), gt))
+    half = np.concatenate([np.full((400, 3), 0.05), surface(rng, 400, axes)])
+    out.append(("half collapsed", half, gt[:900]))
     # a grid: many exact ties between candidates
     g = np.stack(np.meshgrid(*[np.arange(12.0)] * 3, indexing="ij"), -1).reshape(-1, 3)
     out.append(("lattice ties", g + 0.5, g))
