@@ -1,6 +1,7 @@
 """Scoring throughput: Jaccard (40^3) + chamfer L1/L2 + F-score, 16,384 vs 16,384 points.
 
-    python benchmarks/bench_metrics.py [--samples 60] [--repeats 3]
+    python benchmarks/bench_metrics.py [--samples 60] [--repeats 3] [--rounds 3]
+    python benchmarks/bench_metrics.py --adverse   # compiled vs pykdtree NN on adverse clouds
 
 Compares, in one run and on the same synthetic samples:
 
@@ -92,6 +93,56 @@ def score_open3d(gt: Any, pred: Any, gt_grid: Any, prob: Any) -> dict[str, float
     }
 
 
+def adverse_cases() -> None:
+    """The compiled NN queries against the pykdtree path on clouds unlike the benchmark's.
+
+    In one process, alternately, best of 3: both directions of 16,384 vs 16,384 points (unless
+    named), the distances checked equal.
+    """
+    from scdata.metrics import nn
+
+    rng = np.random.default_rng(0)
+    axes = np.array([0.3, 0.4, 0.2])
+
+    def surf(n: int) -> NDArray[np.float64]:
+        v = rng.normal(size=(n, 3))
+        return np.asarray(v / np.linalg.norm(v, axis=1, keepdims=True) * axes)
+
+    n = N_POINTS
+    gt = surf(n)
+    cases = {
+        "benchmark-like surfaces": (surf(n) * 1.03 + rng.normal(scale=0.005, size=(n, 3)), gt),
+        "pred uniform in the box": (rng.uniform(-0.5, 0.5, size=(n, 3)), gt),
+        "pred 2,048 points": (surf(2048) + rng.normal(scale=0.005, size=(2048, 3)), gt),
+        "1% outliers at 10x": (
+            np.concatenate([surf(n - n // 100), rng.normal(size=(n // 100, 3)) * 10]),
+            gt,
+        ),
+        "pred shifted by 0.2": (surf(n) + np.array([0.2, 0.0, 0.0]), gt),
+        "pred collapsed to a point": (np.zeros((n, 3)), gt),
+        "pred half collapsed": (np.concatenate([np.zeros((n // 2, 3)), surf(n // 2)]), gt),
+        "pred a 1e-3 blob": (rng.normal(scale=1e-3, size=(n, 3)), gt),
+        "two gaussian blobs": (rng.normal(size=(n, 3)) * 0.1, rng.normal(size=(n, 3)) * 0.1),
+    }
+    nn.both_directions(gt, gt)  # compile / load the cache
+    print(
+        f"\nadverse clouds, compiled ({nn.backend()}) vs pykdtree path, both directions, best of 3:"
+    )
+    for name, (p, g) in cases.items():
+        p, g = np.ascontiguousarray(p, dtype=np.float64), np.ascontiguousarray(g, dtype=np.float64)
+        tn, to = [], []
+        for _ in range(3):
+            t = time.perf_counter()
+            a = nn.both_directions(p, g)
+            tn.append(time.perf_counter() - t)
+            t = time.perf_counter()
+            b = nn.pykdtree_both_directions(p, g)
+            to.append(time.perf_counter() - t)
+        same = all(np.array_equal(np.sort(a[i]), np.sort(b[i])) for i in (0, 1))
+        print(f"  {name:26s} {min(tn) * 1e3:8.2f} ms vs {min(to) * 1e3:8.2f} ms  "
+              f"{min(to) / min(tn):7.2f}x  {'equal' if same else 'DIFFERENT'}")  # fmt: skip
+
+
 def _maxrss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
@@ -176,10 +227,14 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds of the goal row")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--adverse", action="store_true", help="only the adverse-cloud comparison")
     ap.add_argument("--worker", choices=MODES, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.worker:
         print(json.dumps(worker(a.worker, a.samples, a.repeats, a.seed)))
+        return
+    if a.adverse:
+        adverse_cases()
         return
 
     print(f"{N_POINTS} pred pts vs {N_POINTS} gt pts, {RES}^3 grids, tau={TAU}; "

@@ -40,8 +40,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-#: Leaf size of both trees: 24 measured fastest on 16,384-point surface clouds (16: 1.3x
-#: slower, 32: 1.1x slower).
+#: Leaf size of both trees: 24 measured fastest on 16,384-point surface clouds with groups of 24
+#: (leaves of 16: ~1.15x slower, 32: ~1.05x; groups of 16 or 32: 1.2-1.4x slower).
 LEAFSIZE = 24
 #: pykdtree leaf size of the fallback: 32 measured faster than the default 16.
 _PYKD_LEAFSIZE = 32
