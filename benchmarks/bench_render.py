@@ -1,6 +1,6 @@
 """Render-pipeline throughput: the whole 726-view job against the bare renderer, per backend.
 
-    python benchmarks/bench_render.py [--views protocol] [--backends osmesa,egl,raycast]
+    python benchmarks/bench_render.py [--views protocol] [--backends osmesa,egl,raycast] [--repeats 3]
 
 For each backend (each in its own process: one GL platform per process) and each mesh (a 50k-
 face torus-knot-like mesh and, when ../shared/ycb exists, a 16k-face real scan), it reports:
@@ -22,6 +22,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import trimesh
@@ -50,7 +51,9 @@ def make_50k_mesh(path: Path) -> Path:
     return path
 
 
-def worker(backend: str, mesh_path: str, views: str, out_dir: str) -> dict[str, object]:
+def worker(
+    backend: str, mesh_path: str, views: str, out_dir: str, repeats: int = 1
+) -> dict[str, object]:
     from scdata.render.backends import create_renderer
     from scdata.render.pipeline import ObjectSource, RenderConfig, load_source, render_object
     from scdata.shard import write_shard
@@ -64,10 +67,14 @@ def worker(backend: str, mesh_path: str, views: str, out_dir: str) -> dict[str, 
     renderer.set_mesh(lm.mesh)
     poses = [v.camera_from_object(cfg.camera_position) for v in vs]
     renderer.render_depth(poses[0])  # warm-up
-    t0 = time.perf_counter()
-    for T in poses:
-        renderer.render_depth(T)
-    bare = len(poses) / (time.perf_counter() - t0)
+
+    def bare_rate() -> float:
+        t0 = time.perf_counter()
+        for T in poses:
+            renderer.render_depth(T)
+        return len(poses) / (time.perf_counter() - t0)
+
+    bare = bare_rate()
 
     # agreement with the ray caster (exact z-depth at pixel centres) on 24 spread views
     from scdata.render.backends import RaycastRenderer
@@ -82,12 +89,24 @@ def worker(backend: str, mesh_path: str, views: str, out_dir: str) -> dict[str, 
         sil.append(float(((a > 0) != (b > 0)).mean()))
     median_dz = float(np.median(np.concatenate(dz)))
 
-    t0 = time.perf_counter()
-    content, t = render_object(src, cfg, renderer, vs)
-    t1 = time.perf_counter()
-    path = write_shard(Path(out_dir) / f"{src.name}.h5", content)
-    t.write_s = time.perf_counter() - t1
-    total = time.perf_counter() - t0
+    # Bare renders and whole jobs alternate ``repeats`` times; the best of each is kept (the
+    # run least disturbed by other work on a shared machine), so the ratio compares like with like.
+    best: tuple[float, Any] | None = None
+    for rep in range(repeats):
+        if rep:
+            bare = max(bare, bare_rate())
+        t0 = time.perf_counter()
+        content, t = render_object(src, cfg, renderer, vs)
+        t1 = time.perf_counter()
+        path = write_shard(Path(out_dir) / f"{src.name}.h5", content)
+        t.write_s = time.perf_counter() - t1
+        total = time.perf_counter() - t0
+        shard_mb = os.path.getsize(path) / 1e6
+        if best is None or total < best[0]:
+            best = (total, t)
+        path.unlink()  # (a rerun must not find it)
+    assert best is not None
+    total, t = best
     return {
         "backend": renderer.name,
         "mesh": f"{src.name} ({len(lm.mesh.faces)} faces)",
@@ -97,7 +116,7 @@ def worker(backend: str, mesh_path: str, views: str, out_dir: str) -> dict[str, 
         "job_s": total,
         "split_s": {k: round(v, 2) for k, v in vars(t).items()},
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-        "shard_mb": os.path.getsize(path) / 1e6,
+        "shard_mb": shard_mb,
         "median_dz_vs_raycast_m": median_dz,
         "silhouette_diff_vs_raycast": max(sil),
     }
@@ -107,10 +126,17 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--views", default="protocol")
     ap.add_argument("--backends", default="osmesa,egl,raycast")
+    ap.add_argument(
+        "--repeats",
+        type=int,
+        default=3,
+        help="bare renders and whole jobs alternate this many times; the best of each is kept",
+    )
     ap.add_argument("--worker", nargs=3, metavar=("BACKEND", "MESH", "OUT"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
-        print(json.dumps(worker(args.worker[0], args.worker[1], args.views, args.worker[2])))
+        w = args.worker
+        print(json.dumps(worker(w[0], w[1], args.views, w[2], args.repeats)))
         return
     with tempfile.TemporaryDirectory() as tmp:
         meshes = [make_50k_mesh(Path(tmp) / "torus50k.ply")]
@@ -125,6 +151,8 @@ def main() -> None:
                         __file__,
                         "--views",
                         args.views,
+                        "--repeats",
+                        str(args.repeats),
                         "--worker",
                         backend,
                         str(mesh),
@@ -139,7 +167,10 @@ def main() -> None:
                     )
                     continue
                 rows.append(json.loads(proc.stdout.strip().splitlines()[-1]))
-    print(f"\nrender benchmark, {os.cpu_count()} CPUs, views={args.views}\n")
+    print(
+        f"\nrender benchmark, {os.cpu_count()} CPUs, views={args.views}, best of "
+        f"{args.repeats} alternating bare / job runs\n"
+    )
     print(
         "| backend | mesh | views | bare views/s | job views/s | job/bare | job s | render | "
         "backproject | GT object | GT views | GT ms/view | compress ms/view (CPU) | write | peak RSS MB | shard MB | "

@@ -74,10 +74,10 @@ def voxelize_points(
     p = np.asarray(points)
     if not jit or p.ndim != 2 or p.shape[1] != 3 or p.dtype not in (np.float32, np.float64):
         return None
-    out = np.zeros(int(np.prod(shape)) + 1, dtype=np.bool_)  # + 1: the dropped points' slot
+    out = np.zeros(shape[0] * shape[1] * shape[2] + 1, dtype=np.bool_)  # + 1: dropped points
     jit["voxelize"](
-        np.ascontiguousarray(p),
-        np.asarray(origin, dtype=np.float64),
+        p if p.flags.c_contiguous else np.ascontiguousarray(p),
+        np.array(origin, dtype=np.float64),
         float(voxel_size),
         int(shape[0]),
         int(shape[1]),
@@ -133,13 +133,16 @@ def floor_corners_band(
     jit = _compile()
     if not jit:
         return None
-    out = np.zeros(int(np.prod(shape)) + 1, dtype=np.bool_)  # + 1: the dropped corners' slot
+    out = np.zeros(shape[0] * shape[1] * shape[2] + 1, dtype=np.bool_)  # + 1: dropped corners
     M = np.ascontiguousarray(M, dtype=np.float64)
+    # M is a rotation / e (the rule's condition): its inverse is e^2 M^T. It only finds the
+    # lattice point nearest a voxel's centre, which the proof allows a 0.15 margin for.
+    Minv = np.ascontiguousarray(M.T / float((M[:, 0] ** 2).sum()))
     ok = jit["floor_corners_band"](
         np.ascontiguousarray(band),
         M,
         np.ascontiguousarray(b, dtype=np.float64),
-        np.ascontiguousarray(np.linalg.inv(M)),
+        Minv,
         np.ascontiguousarray(packed, dtype=np.uint8),
         np.ascontiguousarray(lo, dtype=np.int64),
         int(shape[0]),
@@ -168,7 +171,7 @@ def resample_nearest(
     jit = _compile()
     if not jit:
         return None
-    out = np.zeros(int(np.prod(shape)), dtype=np.bool_)
+    out = np.zeros(shape[0] * shape[1] * shape[2], dtype=np.bool_)
     jit["resample"](
         np.ascontiguousarray(packed, dtype=np.uint8),
         np.ascontiguousarray(lo, dtype=np.int64),

@@ -302,7 +302,10 @@ class CornerSet:
         if not (inv_e > 0 and np.isfinite(M).all()):
             return False
         G = (M.T @ M) / inv_e**2  # the identity for a scaled rotation or reflection
-        if not np.allclose(G, np.eye(3), rtol=0, atol=1e-9):
+        G[0, 0] -= 1.0
+        G[1, 1] -= 1.0
+        G[2, 2] -= 1.0
+        if not float(np.abs(G).max()) <= 1e-9:  # (np.allclose costs 40 us a view)
             return False
         return 1.0 / inv_e >= _BAND_MIN_EDGE
 
