@@ -2,7 +2,8 @@
 
 Points (``scdata.metrics.points``): :func:`directional_terms`, :func:`chamfer_l1`,
 :func:`chamfer_l2`, :func:`fscore`, :func:`hausdorff`, and :func:`point_metrics` (all of them from
-one pair of KD-tree queries: the fast path for scoring). Voxels (``scdata.metrics.voxels``):
+one pair of nearest-neighbour queries, ``scdata.metrics.nn``: the fast path for scoring;
+:func:`point_metrics_from_terms` from terms the caller has). Voxels (``scdata.metrics.voxels``):
 :func:`jaccard` (with voxel precision / recall, empty-union flag), :func:`voxelize_points`.
 USN's mesh Jaccard (``scdata.metrics.mesh_jaccard``): :func:`usn_mesh_jaccard`.
 Statistics (``scdata.metrics.stats``): :func:`summarize`, :func:`bootstrap_ci`,
@@ -36,6 +37,7 @@ from scdata.metrics.points import (
     hausdorff,
     nn_sq_distances,
     point_metrics,
+    point_metrics_from_terms,
 )
 from scdata.metrics.stats import (
     PairedComparison,
@@ -71,6 +73,7 @@ __all__ = [
     "nn_sq_distances",
     "paired_compare",
     "point_metrics",
+    "point_metrics_from_terms",
     "precision_confidence_curve",
     "summarize",
     "usn_mesh_jaccard",

@@ -57,11 +57,15 @@ def precision_confidence_curve(
     gt: ArrayLike,
     tau: float,
     thresholds: ArrayLike | None = None,
+    *,
+    d1: ArrayLike | None = None,
 ) -> PrecisionCurve:
     """Precision of the points with ``confidence >= t`` for each threshold ``t``.
 
     ``thresholds`` default: every distinct confidence value (the exact curve). ``tau`` is a
-    Euclidean distance in the units of ``points`` / ``gt``.
+    Euclidean distance in the units of ``points`` / ``gt``. ``d1``: the squared distance of
+    each of ``points`` (in their order) to its nearest ``gt`` point when the caller has it
+    already (``directional_terms(points, gt).d1``); otherwise it is computed here.
     """
     p = as_points(points, "points")
     g = as_points(gt, "gt")
@@ -82,7 +86,13 @@ def precision_confidence_curve(
         if t.size == 0 or not np.isfinite(t).all():
             raise ValueError("thresholds: expected a non-empty array of finite numbers")
 
-    hit = np.sqrt(_nn_sq(p, g)) < tau
+    if d1 is None:
+        sq = _nn_sq(p, g)
+    else:
+        sq = np.asarray(d1, dtype=np.float64)
+        if sq.shape != (len(p),):
+            raise ValueError(f"d1: expected shape ({len(p)},) to match points, got {sq.shape}")
+    hit = np.sqrt(sq) < tau
     order = np.argsort(c, kind="stable")
     c_sorted, hit_sorted = c[order], hit[order]
     # hits_from[i] = number of hits among the points sorted at positions >= i.

@@ -266,6 +266,35 @@ def point_metrics(
             reason=str(e),
         )
     d1, d2, _, _ = _terms_unordered(p, g)
+    return _scores(d1, d2, taus_a, percentile)
+
+
+def point_metrics_from_terms(
+    terms: DirectionalTerms,
+    taus: float | Sequence[float] = DEFAULT_TAUS,
+    *,
+    percentile: float = DEFAULT_HAUSDORFF_PERCENTILE,
+) -> PointScores:
+    """:func:`point_metrics` from the directional terms of the two clouds (no NN query).
+
+    For callers that need ``d1`` / ``d2`` themselves too (e.g. the confidence curve, which takes
+    ``terms.d1``): ``point_metrics_from_terms(directional_terms(pred, gt))`` equals
+    ``point_metrics(pred, gt)`` up to the order of summation in the means (~1e-17).
+    """
+    taus_a = _as_taus(taus, "taus")
+    _check_percentile(percentile)
+    d1, d2 = (np.asarray(d, dtype=np.float64) for d in (terms.d1, terms.d2))
+    for name, d in (("d1", d1), ("d2", d2)):
+        if d.ndim != 1 or d.size == 0:
+            raise ValueError(f"terms.{name}: expected a non-empty 1-D array, got shape {d.shape}")
+        if not (d >= 0).all():  # also catches NaN
+            raise ValueError(f"terms.{name}: squared distances must be >= 0 (and not NaN)")
+    return _scores(d1, d2, taus_a, percentile)
+
+
+def _scores(
+    d1: NDArray[np.float64], d2: NDArray[np.float64], taus: NDArray[np.float64], percentile: float
+) -> PointScores:
     s1, s2 = np.sqrt(d1), np.sqrt(d2)
     h = _hausdorff(s1, s2, percentile)
     return PointScores(
@@ -277,10 +306,10 @@ def point_metrics(
         d2_l1_mean=float(s2.mean()),
         hausdorff=h.max,
         hausdorff_percentile=h.percentile_value,
-        fscores=_fscores(s1, s2, taus_a),
+        fscores=_fscores(s1, s2, taus),
         percentile=percentile,
-        n_pred=len(p),
-        n_gt=len(g),
+        n_pred=len(d1),
+        n_gt=len(d2),
     )
 
 

@@ -33,7 +33,7 @@ from scdata.metrics.convert import (
     grid_spec_of,
     to_camera_points,
 )
-from scdata.metrics.points import point_metrics
+from scdata.metrics.points import directional_terms, point_metrics, point_metrics_from_terms
 from scdata.metrics.schema import ScoreConfig, empty_row, tau_s
 from scdata.metrics.voxels import jaccard, voxelize_points
 
@@ -123,7 +123,12 @@ def _fill_metrics(
     row["n_pred"], row["n_gt"] = len(pts), len(gt)
     row["bounds_warning"] = check_bounds(pts, gt)
 
-    pm = point_metrics(pts, gt, config.taus, percentile=config.hausdorff_percentile)
+    terms = None
+    if conf is None:
+        pm = point_metrics(pts, gt, config.taus, percentile=config.hausdorff_percentile)
+    else:  # the confidence curve needs d1 too: one pair of NN queries for both
+        terms = directional_terms(pts, gt)
+        pm = point_metrics_from_terms(terms, config.taus, percentile=config.hausdorff_percentile)
     for k, v in pm.as_dict().items():
         if k in row and k not in ("n_pred", "n_gt"):
             row[k] = v
@@ -158,7 +163,8 @@ def _fill_metrics(
 
     if conf is not None:
         ct = tau_s(config.confidence_tau)
-        curve = precision_confidence_curve(pts, conf, gt, config.confidence_tau)
+        d1 = terms.d1 if terms is not None else None
+        curve = precision_confidence_curve(pts, conf, gt, config.confidence_tau, d1=d1)
         row[f"conf_auc@{ct}"] = curve.area
         row[f"conf_precision_all@{ct}"] = curve.precision_all
         ex.conf_kept, ex.conf_hits = _pooled_counts(curve)

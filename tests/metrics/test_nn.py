@@ -106,3 +106,33 @@ def test_the_compiled_path_runs_where_numba_does() -> None:
     numba = pytest.importorskip("numba")
     assert numba is not None
     assert nn.backend() == ("pykdtree" if os.environ.get("SCDATA_NO_NUMBA") else "numba")
+
+
+def test_point_metrics_from_terms_and_the_confidence_curve_reuse_d1() -> None:
+    from scdata.metrics import (
+        directional_terms,
+        point_metrics_from_terms,
+        precision_confidence_curve,
+    )
+
+    rng = np.random.default_rng(3)
+    gt = surface(rng, 3000, np.array([0.3, 0.2, 0.25]))
+    pred = gt[:2500] * 1.01 + rng.normal(scale=0.004, size=(2500, 3))
+    conf = rng.uniform(size=len(pred))
+    t = directional_terms(pred, gt)
+    a = point_metrics_from_terms(t, (0.005, 0.01), percentile=90.0).as_dict()
+    b = point_metrics(pred, gt, (0.005, 0.01), percentile=90.0).as_dict()
+    assert a.keys() == b.keys()
+    for k in a:
+        if isinstance(a[k], float):
+            assert abs(float(a[k]) - float(b[k])) <= 1e-12, k
+        else:
+            assert a[k] == b[k], k
+    c1 = precision_confidence_curve(pred, conf, gt, 0.01, d1=t.d1)
+    c2 = precision_confidence_curve(pred, conf, gt, 0.01)
+    np.testing.assert_array_equal(c1.precision, c2.precision)
+    assert c1.area == c2.area and c1.precision_all == c2.precision_all
+    with pytest.raises(ValueError, match="d1: expected shape"):
+        precision_confidence_curve(pred, conf, gt, 0.01, d1=t.d1[:-1])
+    with pytest.raises(ValueError, match=r"terms\.d2"):
+        point_metrics_from_terms(type(t)(t.d1, np.array([np.nan])))
