@@ -241,8 +241,8 @@ class Split:
             self._f.close()
             raise
         self._table_cache: OrderedDict[tuple[str, int], NDArray[Any]] = OrderedDict()
-        self._direct: dict[tuple[str, str], int] = {}
-        self._mmaps: dict[tuple[str, str], int] = {}  # byte offsets of contiguous grids (-1: none)
+        self._grids: dict[tuple[str, str], _GridRows] = {}
+        self._inflate_lib = _libdeflate()
         self._fd: int | None = None
 
     def _need(self, name: str, shape: tuple[int, ...], kinds: str) -> Any:
@@ -426,52 +426,21 @@ class Split:
         for a in range(0, self._n, size):
             yield self.get_chunk(a, min(size, self._n - a))
 
-    def _grid_rows(self, ck: tuple[str, str], ds: Any, i: int, stop: int) -> NDArray[np.uint8]:
-        """Rows ``i .. stop-1`` of a packed-grid dataset, (stop - i, nbytes) uint8.
+    def _grid_rows(
+        self, ck: tuple[str, str], ds: Any, i: int, stop: int
+    ) -> list[NDArray[np.uint8]]:
+        """Rows ``i .. stop-1`` of a packed-grid dataset, each (nbytes,) uint8 (see
+        :class:`_GridRows`; its layout is checked on the first read)."""
+        g = self._grids.get(ck)
+        if g is None:
+            g = self._grids[ck] = _GridRows(ds, self.path, self._inflate_lib, self._file_fd)
+        return g.read(i, stop)
 
-        The layout is checked once per dataset, not per sample: an uncompressed contiguous
-        dataset (``--grid-compression none``) is read with one ``os.pread`` at its byte offset
-        in the file (h5py's ``get_offset``), no HDF5 call at all; one row of a
-        deflate-only chunked dataset (the default) with one direct chunk read, inflated only up
-        to the row (zlib), ~2x faster than h5py's selection machinery; anything else through
-        h5py.
-        """
-        off = self._mmaps.get(ck)
-        if off is None:
-            off = self._mmaps[ck] = _contiguous_offset(ds, self.path)
-        if off >= 0:
-            nb = int(ds.shape[1])
-            if self._fd is None:
-                self._fd = os.open(self.path, os.O_RDONLY)
-            raw = os.pread(self._fd, (stop - i) * nb, off + i * nb)
-            if len(raw) != (stop - i) * nb:
-                raise SplitFileError(
-                    f"{self.path}: corrupt split file: /{ds.name.lstrip('/')} is truncated"
-                )
-            return np.frombuffer(raw, np.uint8).reshape(stop - i, nb)
-        if stop - i != 1:
-            return np.asarray(ds[i:stop])
-        rows = self._direct.get(ck)
-        if rows is None:
-            rows = self._direct[ck] = _direct_rows(ds)
-        if rows:
-            a = i - i % rows
-            nb = ds.shape[1]
-            try:
-                mask, blob = ds.id.read_direct_chunk((a, 0))
-            except (KeyError, OSError, RuntimeError, ValueError):
-                mask, blob = -1, b""  # e.g. a chunk never written: let h5py fill it
-            if mask == 0:
-                try:
-                    raw = zlib.decompressobj().decompress(blob, (i - a + 1) * nb)
-                except zlib.error as e:
-                    raise SplitFileError(
-                        f"{self.path}: corrupt split file: /{ds.name.lstrip('/')} chunk at row "
-                        f"{a} does not inflate ({e})"
-                    ) from None
-                if len(raw) == (i - a + 1) * nb:
-                    return np.frombuffer(raw, np.uint8, nb, (i - a) * nb).reshape(1, nb)
-        return np.asarray(ds[i : i + 1])
+    def _file_fd(self) -> int:
+        """A plain read-only descriptor of the split file (for ``os.pread``), opened once."""
+        if self._fd is None:
+            self._fd = os.open(self.path, os.O_RDONLY)
+        return self._fd
 
     def _rows(self, key: str, ds: Any, start: int, stop: int) -> NDArray[Any]:
         """``ds[start:stop]`` of a small per-sample table, through a bounded block cache.
@@ -587,6 +556,117 @@ class Split:
         while len(c) > self._gt_cache_size and self._gt_cache_bytes > GT_CACHE_BYTES:
             self._gt_cache_bytes -= c.popitem(last=False)[1].nbytes
         return g
+
+
+def _libdeflate() -> Any | None:
+    """The ``deflate`` module (libdeflate's bindings), or None where it is not installed or
+    ``SCDATA_NO_LIBDEFLATE`` is set (chunks are then inflated with the standard ``zlib``)."""
+    if os.environ.get("SCDATA_NO_LIBDEFLATE"):
+        return None
+    try:
+        import deflate
+    except ImportError:
+        return None
+    return deflate
+
+
+class _GridRows:
+    """Rows of one packed-grid dataset of a split file, read below h5py where the layout allows
+    (checked once, on the first read; results are what ``ds[i:stop]`` gives, bit for bit):
+
+    - uncompressed and contiguous (``--grid-compression none``): one ``os.pread`` at the
+      dataset's byte offset in the file (h5py's ``get_offset``), no HDF5 call at all;
+    - chunked by whole rows with deflate as the only filter (the default, standard gzip that
+      any HDF5 reader reads): each chunk is fetched with one ``read_direct_chunk`` and
+      inflated by libdeflate (the ``deflate`` package: a whole 32 kB chunk in about half the
+      time zlib takes, measured in benchmarks/bench_reader.py), or by ``zlib`` only up to the
+      row where libdeflate is absent. The last inflated chunk is kept (one per dataset:
+      ``rows x nbytes`` bytes), so consecutive rows of one chunk inflate it once;
+    - anything else (other filters, chunks never written, a chunk that inflates to the wrong
+      size): through h5py.
+
+    h5py's own chunk reads are not used on the default layout because they inflate with zlib
+    through its selection machinery (~2.5x slower per chunk here); the chunk format itself is
+    plain zlib (RFC 1950) of C-order rows, so nothing about it is hand-decoded.
+    """
+
+    __slots__ = ("_a", "_buf", "_ds", "_fd", "_lib", "_nb", "_off", "_path", "_rows")
+
+    def __init__(self, ds: Any, path: Path, lib: Any | None, fd: Any) -> None:
+        self._ds, self._path, self._lib, self._fd = ds, path, lib, fd
+        self._nb = int(ds.shape[1]) if ds.ndim == 2 else 0
+        self._off = _contiguous_offset(ds, path)
+        self._rows = 0 if self._off >= 0 else _direct_rows(ds)
+        self._a = -1  # first row of the kept chunk
+        self._buf: NDArray[np.uint8] = np.zeros(0, np.uint8)  # its bytes (read-only)
+
+    def read(self, i: int, stop: int) -> list[NDArray[np.uint8]]:
+        """Rows ``i .. stop-1``, each an (nbytes,) uint8 array; read-only views of the chunk
+        they were inflated in (no copy: a sample's grids are views of at most one chunk each)."""
+        nb, rows = self._nb, self._rows
+        if self._off >= 0:
+            raw = os.pread(self._fd(), (stop - i) * nb, self._off + i * nb)
+            if len(raw) != (stop - i) * nb:
+                raise SplitFileError(f"{self._path}: corrupt split file: {self._name} is truncated")
+            return list(np.frombuffer(raw, np.uint8).reshape(stop - i, nb))
+        if not rows:
+            return list(np.asarray(self._ds[i:stop]))
+        a = i - i % rows
+        if stop - i == 1:
+            end = (i - a + 1) * nb
+            buf = self._buf if a == self._a and len(self._buf) >= end else self._chunk(a, end)
+            if buf is None:
+                return list(np.asarray(self._ds[i:stop]))
+            return [buf[end - nb : end]]
+        out: list[NDArray[np.uint8]] = []
+        full = rows * nb
+        for c in range(a, stop, rows):
+            buf = self._buf if c == self._a and len(self._buf) == full else self._chunk(c, full)
+            if buf is None:
+                return list(np.asarray(self._ds[i:stop]))
+            out.extend(buf.reshape(rows, nb)[max(c, i) - c : min(c + rows, stop) - c])
+        return out
+
+    @property
+    def _name(self) -> str:
+        return "/" + str(self._ds.name).lstrip("/")
+
+    def _chunk(self, a: int, need: int) -> NDArray[np.uint8] | None:
+        """The chunk starting at row ``a``, inflated at least to byte ``need`` (libdeflate: all of
+        it), kept as the dataset's last chunk; None where h5py must read it instead."""
+        full = self._rows * self._nb
+        if a == self._a:  # the kept chunk, inflated only partly (zlib): inflate it all now
+            need = full
+        try:
+            mask, blob = self._ds.id.read_direct_chunk((a, 0))
+        except (KeyError, OSError, RuntimeError, ValueError):
+            return None  # e.g. a chunk never written: h5py returns the fill value
+        if mask == 1:  # deflate skipped for this chunk (an optional filter): stored as is
+            raw: bytes | bytearray = blob
+        elif mask != 0:
+            return None
+        elif self._lib is not None:
+            try:
+                raw = self._lib.zlib_decompress(blob, full)
+            except self._lib.DeflateError:
+                raw = self._zlib(a, blob, need)  # zlib names the fault (or reads what it can)
+        else:
+            raw = self._zlib(a, blob, need)
+        if len(raw) < need or len(raw) > full:
+            return None
+        buf = np.frombuffer(raw, np.uint8)
+        buf.setflags(write=False)
+        self._a, self._buf = a, buf
+        return buf
+
+    def _zlib(self, a: int, blob: bytes, need: int) -> bytes:
+        try:
+            return zlib.decompressobj().decompress(blob, need)
+        except zlib.error as e:
+            raise SplitFileError(
+                f"{self._path}: corrupt split file: {self._name} chunk at row {a} does not "
+                f"inflate ({e})"
+            ) from None
 
 
 def _contiguous_offset(ds: Any, path: Path) -> int:
