@@ -244,6 +244,7 @@ class Split:
         self._grids: dict[tuple[str, str], _GridRows] = {}
         self._inflate_lib = _libdeflate()
         self._fd: int | None = None
+        self._own_fd = False
 
     def _need(self, name: str, shape: tuple[int, ...], kinds: str) -> Any:
         """Dataset ``name`` with this shape (-1: any length) and a dtype kind in ``kinds``."""
@@ -336,7 +337,8 @@ class Split:
     # lifetime
     def close(self) -> None:
         if getattr(self, "_fd", None) is not None:
-            os.close(self._fd)  # type: ignore[arg-type]
+            if self._own_fd:
+                os.close(self._fd)  # type: ignore[arg-type]
             self._fd = None
         self._f.close()
 
@@ -437,9 +439,19 @@ class Split:
         return g.read(i, stop)
 
     def _file_fd(self) -> int:
-        """A plain read-only descriptor of the split file (for ``os.pread``), opened once."""
+        """A descriptor of the split file for ``os.pread``: h5py's own (the sec2 driver's: the
+        very file h5py opened, even if the path was replaced since; ``pread`` moves no file
+        position), else one opened here once."""
         if self._fd is None:
-            self._fd = os.open(self.path, os.O_RDONLY)
+            try:
+                fd = int(self._f.id.get_vfd_handle()) if self._f.driver == "sec2" else -1
+                os.fstat(fd)
+            except (AttributeError, OSError, TypeError, ValueError, RuntimeError):
+                fd = -1
+            self._fd = fd
+            self._own_fd = fd < 0
+            if fd < 0:
+                self._fd = os.open(self.path, os.O_RDONLY)
         return self._fd
 
     def _rows(self, key: str, ds: Any, start: int, stop: int) -> NDArray[Any]:
@@ -558,6 +570,13 @@ class Split:
         return g
 
 
+#: A packed-grid dataset's chunk index is read after this many direct chunk reads (or a
+#: quarter of its chunks, whichever is more); datasets of more chunks than CHUNK_INDEX_MAX
+#: (12 bytes each: at most 6 MB a dataset) are never indexed.
+CHUNK_INDEX_AFTER = 256
+CHUNK_INDEX_MAX = 1 << 19
+
+
 def _libdeflate() -> Any | None:
     """The ``deflate`` module (libdeflate's bindings), or None where it is not installed or
     ``SCDATA_NO_LIBDEFLATE`` is set (chunks are then inflated with the standard ``zlib``)."""
@@ -578,27 +597,44 @@ class _GridRows:
       dataset's byte offset in the file (h5py's ``get_offset``), no HDF5 call at all;
     - chunked by whole rows with deflate as the only filter (the default, standard gzip that
       any HDF5 reader reads): each chunk is fetched with one ``read_direct_chunk`` and
-      inflated by libdeflate (the ``deflate`` package: a whole 32 kB chunk in about half the
-      time zlib takes, measured in benchmarks/bench_reader.py), or by ``zlib`` only up to the
-      row where libdeflate is absent. The last inflated chunk is kept (one per dataset:
-      ``rows x nbytes`` bytes), so consecutive rows of one chunk inflate it once;
-    - anything else (other filters, chunks never written, a chunk that inflates to the wrong
-      size): through h5py.
+      inflated whole, checksum verified, by libdeflate (the ``deflate`` package: about half
+      zlib's time for a 32 kB chunk, benchmarks/bench_reader.py), or by the standard ``zlib``
+      where it is absent. The last inflated chunk is kept (one per dataset, ``rows x nbytes``
+      bytes), so consecutive rows of one chunk inflate it once;
+    - anything else (other filters, chunks never written, a chunk of the wrong size): h5py.
 
-    h5py's own chunk reads are not used on the default layout because they inflate with zlib
-    through its selection machinery (~2.5x slower per chunk here); the chunk format itself is
-    plain zlib (RFC 1950) of C-order rows, so nothing about it is hand-decoded.
+    Once a dataset has had many chunks read (:data:`CHUNK_INDEX_AFTER`), its chunk index is
+    read once (``chunk_iter``: each chunk's byte offset and size, 12 bytes a chunk, at most
+    :data:`CHUNK_INDEX_MAX` chunks) and chunks are then fetched with one ``os.pread`` each on
+    h5py's own file descriptor: ~2 us instead of ``read_direct_chunk``'s 4-9 us (two B-tree
+    look-ups per call).
+
+    h5py's own reads of the default layout inflate with zlib through its selection machinery
+    (~2.5x the time per chunk here); the chunk format is plain zlib (RFC 1950) of C-order rows,
+    so nothing is hand-decoded.
     """
 
-    __slots__ = ("_a", "_buf", "_ds", "_fd", "_lib", "_nb", "_off", "_path", "_rows")
+    __slots__ = (
+        "_a", "_buf", "_ds", "_fd", "_full", "_index_at", "_lib", "_nb", "_off", "_path",
+        "_reads", "_rows", "_sizes", "_starts",
+    )  # fmt: skip
 
     def __init__(self, ds: Any, path: Path, lib: Any | None, fd: Any) -> None:
         self._ds, self._path, self._lib, self._fd = ds, path, lib, fd
         self._nb = int(ds.shape[1]) if ds.ndim == 2 else 0
         self._off = _contiguous_offset(ds, path)
         self._rows = 0 if self._off >= 0 else _direct_rows(ds)
+        self._full = self._rows * self._nb  # bytes of one chunk, inflated
         self._a = -1  # first row of the kept chunk
-        self._buf: NDArray[np.uint8] = np.zeros(0, np.uint8)  # its bytes (read-only)
+        self._buf: NDArray[np.uint8] = np.zeros((0, self._nb), np.uint8)  # its rows, read-only
+        n_chunks = -(-int(ds.shape[0]) // self._rows) if self._rows else 0
+        self._reads = 0  # chunks read with read_direct_chunk
+        # read the chunk index after this many such reads (-1: never): a quarter of the chunks,
+        # so reading the index (~1.5 us a chunk) costs at most ~25% of what was read before it
+        ok = 0 < n_chunks <= CHUNK_INDEX_MAX
+        self._index_at = max(CHUNK_INDEX_AFTER, n_chunks // 4) if ok else -1
+        self._starts: NDArray[np.int64] | None = None  # byte offset of each chunk (-1: none)
+        self._sizes: NDArray[np.uint32] | None = None
 
     def read(self, i: int, stop: int) -> list[NDArray[np.uint8]]:
         """Rows ``i .. stop-1``, each an (nbytes,) uint8 array; read-only views of the chunk
@@ -613,55 +649,92 @@ class _GridRows:
             return list(np.asarray(self._ds[i:stop]))
         a = i - i % rows
         if stop - i == 1:
-            end = (i - a + 1) * nb
-            buf = self._buf if a == self._a and len(self._buf) >= end else self._chunk(a, end)
+            buf = self._buf if a == self._a else self._chunk(a)
             if buf is None:
                 return list(np.asarray(self._ds[i:stop]))
-            return [buf[end - nb : end]]
+            return [buf[i - a]]
         out: list[NDArray[np.uint8]] = []
-        full = rows * nb
         for c in range(a, stop, rows):
-            buf = self._buf if c == self._a and len(self._buf) == full else self._chunk(c, full)
+            buf = self._buf if c == self._a else self._chunk(c)
             if buf is None:
                 return list(np.asarray(self._ds[i:stop]))
-            out.extend(buf.reshape(rows, nb)[max(c, i) - c : min(c + rows, stop) - c])
+            out.extend(buf[max(c, i) - c : min(c + rows, stop) - c])
         return out
 
     @property
     def _name(self) -> str:
         return "/" + str(self._ds.name).lstrip("/")
 
-    def _chunk(self, a: int, need: int) -> NDArray[np.uint8] | None:
-        """The chunk starting at row ``a``, inflated at least to byte ``need`` (libdeflate: all of
-        it), kept as the dataset's last chunk; None where h5py must read it instead."""
-        full = self._rows * self._nb
-        if a == self._a:  # the kept chunk, inflated only partly (zlib): inflate it all now
-            need = full
-        try:
-            mask, blob = self._ds.id.read_direct_chunk((a, 0))
-        except (KeyError, OSError, RuntimeError, ValueError):
-            return None  # e.g. a chunk never written: h5py returns the fill value
+    def _chunk(self, a: int) -> NDArray[np.uint8] | None:
+        """The chunk starting at row ``a``, inflated, (rows, nbytes), kept as the dataset's last
+        chunk; None where h5py must read it instead."""
+        st = self._starts
+        k = a // self._rows
+        if st is not None and st[k] >= 0:
+            n = int(self._sizes[k])  # type: ignore[index]
+            blob = os.pread(self._fd(), n, int(st[k]))
+            if len(blob) != n:
+                raise SplitFileError(f"{self._path}: corrupt split file: {self._name} is truncated")
+            mask = 0
+        else:
+            try:
+                mask, blob = self._ds.id.read_direct_chunk((a, 0))
+            except (KeyError, OSError, RuntimeError, ValueError):
+                return None  # e.g. a chunk never written: h5py returns the fill value
+            self._reads += 1
+            if self._reads == self._index_at:
+                self._read_index()
         if mask == 1:  # deflate skipped for this chunk (an optional filter): stored as is
             raw: bytes | bytearray = blob
         elif mask != 0:
             return None
         elif self._lib is not None:
             try:
-                raw = self._lib.zlib_decompress(blob, full)
+                raw = self._lib.zlib_decompress(blob, self._full)
             except self._lib.DeflateError:
-                raw = self._zlib(a, blob, need)  # zlib names the fault (or reads what it can)
+                raw = self._zlib(a, blob)  # zlib names the fault
         else:
-            raw = self._zlib(a, blob, need)
-        if len(raw) < need or len(raw) > full:
+            raw = self._zlib(a, blob)
+        if len(raw) != self._full:
             return None
-        buf = np.frombuffer(raw, np.uint8)
+        buf = np.frombuffer(raw, np.uint8).reshape(self._rows, self._nb)
         buf.setflags(write=False)
         self._a, self._buf = a, buf
         return buf
 
-    def _zlib(self, a: int, blob: bytes, need: int) -> bytes:
+    def _read_index(self) -> None:
+        """Each chunk's byte offset and stored size (``chunk_iter``, HDF5 >= 1.14; without it
+        chunks go on being read with ``read_direct_chunk``). Chunks stored with a filter
+        skipped, larger than deflate can make a chunk, or past the file's end stay -1 and go
+        through ``read_direct_chunk`` (which then fails, or not, as HDF5 does)."""
+        n = len(range(0, int(self._ds.shape[0]), self._rows))
+        starts = np.full(n, -1, np.int64)
+        sizes = np.zeros(n, np.uint32)
+        cap = self._full + self._full // 1000 + 64  # deflate's worst case: stored blocks
+        end = self._path.stat().st_size
+        rows = self._rows
+
+        def add(si: Any) -> None:
+            k, o, z = si.chunk_offset[0] // rows, si.byte_offset, si.size
+            if si.filter_mask == 0 and o is not None and 0 < z <= cap and o + z <= end:
+                if 0 <= k < n:
+                    starts[k], sizes[k] = o, z
+
         try:
-            return zlib.decompressobj().decompress(blob, need)
+            self._ds.id.chunk_iter(add)
+        except (AttributeError, RuntimeError, OSError, ValueError, TypeError):
+            return
+        self._starts, self._sizes = starts, sizes
+
+    def _zlib(self, a: int, blob: bytes) -> bytes:
+        try:  # the whole stream (its checksum verified), at most one byte past a chunk's size
+            d = zlib.decompressobj()
+            raw = d.decompress(blob, self._full + 1)
+            if len(raw) > self._full:
+                raise zlib.error(f"it holds more than the chunk's {self._full} bytes")
+            if not d.eof:
+                raise zlib.error("incomplete or truncated stream")
+            return raw
         except zlib.error as e:
             raise SplitFileError(
                 f"{self._path}: corrupt split file: {self._name} chunk at row {a} does not "
