@@ -9,23 +9,34 @@ process so peak memory is the reader's own: sequential iteration (``iter_chunks`
 access (``split[i]``), with all grids (3 conventions x 3 kinds), one convention's 3 grids, and no grids, and peak RSS for the full split and a
 split a tenth the size (flat memory: the two peaks should be close), and the file's size a
 sample. Goals (issue 16, 2 cores, all 9 grids): sequential >= 8,000 samples/s, random >= 1,500.
+
+In the same run, on the same default (gzip) file, all 9 grids: the reader as it was before its
+direct chunk reads used libdeflate (``--previous REV``, default the commit before
+``_GridRows``; run from ``git archive``, like benchmarks/_previous.py), and this reader with
+zlib instead of libdeflate (``SCDATA_NO_LIBDEFLATE=1``), so the ratios compare like with like.
+Every rate is printed beside the file's kB a sample.
+
+    python benchmarks/bench_reader.py --samples 20000 --seconds 4 --dir /tmp/bench_reader
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import subprocess
 import sys
 import tempfile
 import time
 from collections.abc import Iterator
+from contextlib import ExitStack
 from pathlib import Path
 
 import numpy as np
 
 VIEWS = 726
+ROOT = Path(__file__).resolve().parents[1]
 CONVS = ("varley", "hyperpcr", "hyperpcr_partial")
 
 
@@ -129,12 +140,28 @@ def measure(path: str, mode: str, grids: str, seconds: float) -> dict[str, float
     }
 
 
+def default_previous() -> str:
+    """The commit before ``_GridRows`` (libdeflate, kept chunk, chunk index) entered the reader."""
+    r = subprocess.run(
+        ["git", "log", "--format=%H", "-S", "class _GridRows", "--", "scdata/splits/reader.py"],
+        cwd=ROOT, capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    first = r.stdout.split()[-1:] if r.returncode == 0 else []
+    return f"{first[0]}^" if first else "HEAD"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--samples", type=int, default=100_000)
     ap.add_argument("--points", type=int, default=2048)
     ap.add_argument("--seconds", type=float, default=8.0, help="time per measurement")
     ap.add_argument("--dir", default=None, help="folder for the synthetic split (default: temp)")
+    ap.add_argument(
+        "--previous",
+        default=None,
+        help="git revision of the reader to compare with (default: the commit before _GridRows; "
+        "'none': skip)",
+    )
     ap.add_argument("--_child", nargs=4, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a._child:
@@ -157,27 +184,59 @@ def main() -> None:
                 f"in {time.perf_counter() - t:.0f} s"
             )
 
-    def child(path: Path, mode: str, grids: str) -> dict[str, float]:
+    def child(
+        path: Path, mode: str, grids: str, root: Path = ROOT, env: dict[str, str] | None = None
+    ) -> dict[str, float]:
         cmd = [sys.executable, __file__, "--_child", str(path), mode, grids, str(a.seconds)]
-        out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+        e = {**os.environ, **(env or {}), "PYTHONPATH": str(root)}
+        out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=e).stdout
         return dict(json.loads(out.strip().splitlines()[-1]))
 
+    def kb(path: Path) -> float:
+        n = max(1, round((a.samples if path != small else a.samples // 10) / VIEWS)) * VIEWS
+        return path.stat().st_size / n / 1e3
+
     print(
-        f"{'split':>7s} {'mode':>10s} {'grids':>6s} {'samples/s':>10s} {'per CPU-s':>10s} "
-        f"{'peak RSS MB':>12s}"
+        f"{'split':>7s} {'reader':>9s} {'mode':>10s} {'grids':>6s} {'samples/s':>10s} "
+        f"{'per CPU-s':>10s} {'peak RSS MB':>12s} {'kB/sample':>10s}"
     )
+
+    def show(label: str, reader: str, mode: str, grids: str, r: dict[str, float], p: Path) -> None:
+        print(
+            f"{label:>7s} {reader:>9s} {mode:>10s} {grids:>6s} {r['samples_per_s']:10.0f} "
+            f"{r['samples_per_cpu_s']:10.0f} {r['peak_rss_mb']:12.0f} {kb(p):10.1f}"
+        )
+
     res = {}
-    for path, label in ((big, "full"), (small, "tenth"), (raw, "nogzip")):
-        for mode in ("sequential", "random"):
-            for grids in ("all", "varley", "none"):
-                if label != "full" and grids != "all":
-                    continue
-                r = child(path, mode, grids)
-                res[label, mode, grids] = r
-                print(
-                    f"{label:>7s} {mode:>10s} {grids:>6s} {r['samples_per_s']:10.0f} "
-                    f"{r['samples_per_cpu_s']:10.0f} {r['peak_rss_mb']:12.0f}"
-                )
+    with ExitStack() as stack:
+        rev = a.previous or default_previous()
+        prev_root: Path | None = None
+        if rev != "none":
+            from _previous import previous_checkout
+
+            try:
+                prev_root = stack.enter_context(previous_checkout(rev))
+            except (subprocess.CalledProcessError, OSError) as err:
+                print(f"(no previous reader: git archive {rev} failed: {err})")
+        sides: list[tuple[str, Path, dict[str, str]]] = [("now", ROOT, {})]
+        sides.append(("now-zlib", ROOT, {"SCDATA_NO_LIBDEFLATE": "1"}))
+        if prev_root is not None:
+            sides.append(("previous", prev_root, {}))
+        for mode in ("sequential", "random"):  # the same file, all grids: alternately, per mode
+            for reader, root, env in sides:
+                r = child(big, mode, "all", root, env)
+                res["full", mode, "all", reader] = r
+                show("full", reader, mode, "all", r, big)
+        for path, label in ((big, "full"), (small, "tenth"), (raw, "nogzip")):
+            for mode in ("sequential", "random"):
+                for grids in ("all", "varley", "none"):
+                    if (label != "full" and grids != "all") or (label, grids) == ("full", "all"):
+                        continue
+                    r = child(path, mode, grids)
+                    res[label, mode, grids] = r
+                    show(label, "now", mode, grids, r, path)
+    for mode in ("sequential", "random"):
+        res["full", mode, "all"] = res["full", mode, "all", "now"]
     seq = res["full", "sequential", "all"]["samples_per_s"]
     rnd = res["full", "random", "all"]["samples_per_s"]
     n_full = max(1, round(a.samples / VIEWS)) * VIEWS
@@ -191,6 +250,17 @@ def main() -> None:
         f"per CPU-second (a quiet core's rate): sequential / 8000: {cs / 8000:.2f}; "
         f"random / 1500: {cr / 1500:.2f}"
     )
+    for reader in ("now-zlib", "previous"):
+        if ("full", "sequential", "all", reader) not in res:
+            continue
+        q, r = (
+            res["full", m, "all", reader]["samples_per_cpu_s"] for m in ("sequential", "random")
+        )
+        print(
+            f"this reader / {reader} ({rev if reader == 'previous' else 'SCDATA_NO_LIBDEFLATE=1'}"
+            f"), same gzip file ({kb(big):.1f} kB a sample), per CPU-second: sequential "
+            f"{cs / q:.2f}x, random {cr / r:.2f}x ({reader}: {q:.0f} and {r:.0f} a CPU-second)"
+        )
     seq2 = res["nogzip", "sequential", "all"]["samples_per_cpu_s"]
     rnd2 = res["nogzip", "random", "all"]["samples_per_cpu_s"]
     seq, rnd = cs, cr  # compare the two files per CPU-second

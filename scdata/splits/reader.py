@@ -507,36 +507,46 @@ class Split:
         base = int(off[0])
         # placements of every row at once (their attributes were validated at open)
         rows = {c: GridSpec.rows_from_columns(self._spec_attrs[c], org[c], vox[c]) for c in org}
+        # Python values of the small tables once per chunk, not numpy scalars per sample
         offs = off.tolist()
+        objs, vixs, angs = obj.tolist(), vix.tolist(), ang.tolist()
+        flag_vals = {fl: v.tolist() for fl, v in flags.items()}
+        convs, names, sources, Ks = self.conventions, self._obj_names, self._obj_source, self._K
+        n_points = self.n_points
+        gt_m, gt = -1, np.zeros((0, 3), np.float32)  # the last object's ground truth
         for j in range(count):
-            m = int(obj[j])
+            m = objs[j]
             sid = _s(ids[j])
             p = pts[offs[j] - base : offs[j + 1] - base]
             n_partial = len(p)
-            if self.n_points is not None:
-                if n_partial == self.n_points:  # fixed_size draws nothing then
-                    p = np.array(p, copy=True)
+            if n_points is not None:
+                if n_partial == n_points:  # fixed_size draws nothing then
+                    if count > 1:  # a sample's own copy, not a view of the chunk's points
+                        p = np.array(p, copy=True)
                 else:
                     rng = sample_rng(self.seed, start + j)
-                    p = fixed_size(p, self.n_points, rng, f"{self.path}: {sid}")
-            specs: dict[str, GridSpec | None] = {c: rows[c][j] for c in self.conventions}
+                    p = fixed_size(p, n_points, rng, f"{self.path}: {sid}")
+            if m != gt_m:
+                gt_m, gt = m, self.gt_points(m)
+            va, vb, vc = vixs[j]
+            aa, ab, ac = angs[j]
             out.append(
                 Sample(
                     index=start + j,
                     sample_id=sid,
-                    object_name=self._obj_names[m],
+                    object_name=names[m],
                     view_id=sid.rpartition("/")[2],
-                    view_index=(int(vix[j, 0]), int(vix[j, 1]), int(vix[j, 2])),
-                    view_angles=(float(ang[j, 0]), float(ang[j, 1]), float(ang[j, 2])),
+                    view_index=(int(va), int(vb), int(vc)),
+                    view_angles=(float(aa), float(ab), float(ac)),
                     partial_points=p,
                     n_partial=n_partial,
                     camera_from_object=cfo[j],
-                    intrinsics=self._K[m],
-                    gt_points_object=self.gt_points(m),
+                    intrinsics=Ks[m],
+                    gt_points_object=gt,
                     object_index=m,
-                    object_source=self._obj_source[m],
-                    flags={fl: v[j].item() for fl, v in flags.items()},
-                    grid_specs=specs,
+                    object_source=sources[m],
+                    flags={fl: v[j] for fl, v in flag_vals.items()},
+                    grid_specs={c: rows[c][j] for c in convs},
                     packed_grids={ck: g[j] for ck, g in grids.items()},
                 )
             )
