@@ -285,7 +285,8 @@ def main() -> None:
     print(
         f"goal row (issue 16), 2 processes, median of {a.rounds} rounds: {rate2:.1f} samples/s "
         f"/ 150 = {rate2 / 150:.2f}; scdata / open3d {ratio2:.2f}x / 2.5 = {ratio2 / 2.5:.2f} "
-        f"({'met' if met else 'NOT met'} in this run)"
+        f"({'met' if met else 'NOT met'} in this run; best round {max(two['scdata']):.1f} "
+        "samples/s)"
     )
     cpu = table[("scdata", "per CPU-second")]
     print(
