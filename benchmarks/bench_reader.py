@@ -6,7 +6,8 @@
 Writes a split file with the real writer (:func:`scdata.splits.writer.write_split_file`) from
 synthetic objects (726 views each, three conventions of sparse 40^3 grids), then, each in a fresh
 process so peak memory is the reader's own: sequential iteration (``iter_chunks``), random
-access (``split[i]``), with all grids (3 conventions x 3 kinds), one convention's 3 grids, and no grids, and peak RSS for the full split and a
+access (``split[i]``), with all grids (3 conventions x 3 kinds), one convention's 3 grids, and
+no grids, ``split[i]`` in index order (all grids), and peak RSS for the full split and a
 split a tenth the size (flat memory: the two peaks should be close), and the file's size a
 sample. Goals (issue 16, 2 cores, all 9 grids): sequential >= 8,000 samples/s, random >= 1,500.
 
@@ -124,6 +125,12 @@ def measure(path: str, mode: str, grids: str, seconds: float) -> dict[str, float
             count += len(chunk)
             if time.perf_counter() - t0 > seconds:
                 break
+    elif mode == "in-order":  # split[i] for i = 0, 1, ...: a DataLoader without shuffling
+        for i in range(n):
+            _ = split[i]
+            count += 1
+            if count % 100 == 0 and time.perf_counter() - t0 > seconds:
+                break
     else:
         rng = np.random.default_rng(0)
         while time.perf_counter() - t0 < seconds:
@@ -222,8 +229,11 @@ def main() -> None:
         sides.append(("now-zlib", ROOT, {"SCDATA_NO_LIBDEFLATE": "1"}))
         if prev_root is not None:
             sides.append(("previous", prev_root, {}))
-        for mode in ("sequential", "random"):  # the same file, all grids: alternately, per mode
+        # the same file, all grids: the readers alternately, per mode
+        for mode in ("sequential", "random", "in-order"):
             for reader, root, env in sides:
+                if mode == "in-order" and reader == "now-zlib":
+                    continue
                 r = child(big, mode, "all", root, env)
                 res["full", mode, "all", reader] = r
                 show("full", reader, mode, "all", r, big)
@@ -250,6 +260,9 @@ def main() -> None:
         f"per CPU-second (a quiet core's rate): sequential / 8000: {cs / 8000:.2f}; "
         f"random / 1500: {cr / 1500:.2f}"
     )
+    if ("full", "in-order", "all", "previous") in res:
+        q, r = (res["full", "in-order", "all", x]["samples_per_cpu_s"] for x in ("now", "previous"))
+        print(f"split[i] in index order (a DataLoader without shuffling) / previous: {q / r:.2f}x")
     for reader in ("now-zlib", "previous"):
         if ("full", "sequential", "all", reader) not in res:
             continue
