@@ -721,7 +721,7 @@ class _GridRows:
         starts = np.full(n, -1, np.int64)
         sizes = np.zeros(n, np.uint32)
         cap = self._full + self._full // 1000 + 64  # deflate's worst case: stored blocks
-        end = self._path.stat().st_size
+        end = os.fstat(self._fd()).st_size  # the file being read, whatever its path holds now
         rows = self._rows
 
         def add(si: Any) -> None:

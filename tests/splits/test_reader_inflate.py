@@ -3,6 +3,7 @@ exactly what plain h5py reads give, on random rows and on the last, partial chun
 
 from __future__ import annotations
 
+import sys
 import zlib
 from pathlib import Path
 
@@ -144,13 +145,18 @@ def test_odd_chunks_fall_back_to_h5py_or_fail_clearly(
         fd = f.id.get_vfd_handle()
         want = f["g"][()]
         assert not want[8:12].any()
-        for stop_order in (range(14), [13, 9, 5, 0, 6, 4, 12, 8]):
+        for order in (range(14), [13, 9, 5, 0, 6, 4, 12, 8]):
             g = _GridRows(f["g"], path, lib, lambda: fd)
-            for i in stop_order:
+            for i in order:
                 np.testing.assert_array_equal(g.read(i, i + 1)[0], want[i])
             assert (g._starts is not None) == index
             if index:  # only the chunk stored deflated is indexed: the others go through h5py
-                assert g._starts is not None and (g._starts >= 0).tolist() == [1, 0, 0, 1]
+                assert g._starts is not None and (g._starts >= 0).tolist() == [
+                    True,
+                    False,
+                    False,
+                    True,
+                ]
         g = _GridRows(f["g"], path, lib, lambda: fd)
         for a, b in ((0, 14), (2, 7), (7, 13), (11, 14)):
             np.testing.assert_array_equal(np.stack(g.read(a, b)), want[a:b])
@@ -160,3 +166,12 @@ def test_odd_chunks_fall_back_to_h5py_or_fail_clearly(
                 with pytest.raises(SplitFileError, match=rf"g.h5: .*/{name} chunk at row 0 does"):
                     g.read(0, 1)
             assert (g._starts is not None) == index
+
+
+def test_zlib_is_used_without_the_deflate_package(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("SCDATA_NO_LIBDEFLATE", raising=False)
+    monkeypatch.setitem(sys.modules, "deflate", None)  # import deflate raises ImportError
+    assert reader._libdeflate() is None
+    monkeypatch.delitem(sys.modules, "deflate")
+    monkeypatch.setenv("SCDATA_NO_LIBDEFLATE", "1")
+    assert reader._libdeflate() is None
