@@ -641,7 +641,7 @@ class _GridRows:
         self._reads = 0  # chunks read with read_direct_chunk
         # read the chunk index after this many such reads (-1: never): a quarter of the chunks,
         # so reading the index (~1.5 us a chunk) costs at most ~25% of what was read before it
-        ok = 0 < n_chunks <= CHUNK_INDEX_MAX
+        ok = 0 < n_chunks <= CHUNK_INDEX_MAX and hasattr(os, "pread")  # (not on Windows)
         self._index_at = max(CHUNK_INDEX_AFTER, n_chunks // 4) if ok else -1
         self._starts: NDArray[np.int64] | None = None  # byte offset of each chunk (-1: none)
         self._sizes: NDArray[np.uint32] | None = None
