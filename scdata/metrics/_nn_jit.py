@@ -21,6 +21,9 @@ _OPTS: dict[str, Any] = {"cache": True, "nogil": True, "fastmath": False}
 jit = numba.njit(**_OPTS)
 inline = numba.njit(inline="always", **_OPTS)
 top = (1 << bits) - 1
+#: Depth-first stacks hold at most depth + 1 nodes; a tree is at most 3 * bits levels of
+#: Morton splits + log2(n) halvings deep (< 94 for any n below 2^63).
+STACK = 128
 
 
 @inline
@@ -115,8 +118,8 @@ def build(P: Any, leafsize: int) -> Any:
     start = np.empty(cap, np.int32)
     end = np.empty(cap, np.int32)
     scan_end = np.empty(cap, np.int32)
-    st_node = np.empty(cap, np.int32)
-    st_bit = np.empty(cap, np.int32)
+    st_node = np.empty(STACK, np.int32)
+    st_bit = np.empty(STACK, np.int32)
     box = np.empty(6)
     start[0], end[0], scan_end[0] = 0, n, n
     nn = 1
@@ -215,8 +218,8 @@ def query(Q: Any, R: Any, out: Any) -> None:
     # out[i] = squared distance from query point i (tree order of Q) to its nearest in R
     QX, QY, QZ, qleft, qstart, qend, qscan, qbb = Q  # qscan: the query tree's scan_end
     X, Y, Z, left, right, start, end, bb = R  # end: scan_end of the reference tree
-    st = np.empty(left.shape[0] + 1, np.int32)
-    stlb = np.empty(left.shape[0] + 1)
+    st = np.empty(STACK, np.int32)
+    stlb = np.empty(STACK)
     qx = np.empty(group)
     qy = np.empty(group)
     qz = np.empty(group)
