@@ -339,8 +339,28 @@ def _fscores(
 
 def _hausdorff(s1: NDArray[np.float64], s2: NDArray[np.float64], percentile: float) -> Hausdorff:
     hmax = max(float(s1.max()), float(s2.max()))
-    hp = max(float(np.percentile(s1, percentile)), float(np.percentile(s2, percentile)))
+    hp = max(_percentile(s1, percentile), _percentile(s2, percentile))
     return Hausdorff(hmax, hp, percentile)
+
+
+def _percentile(s: NDArray[np.float64], q: float) -> float:
+    """``np.percentile(s, q)`` (numpy's default "linear" method) of a 1-D array: the same float.
+
+    numpy partitions at four indices (0, -1 and the two neighbours of the virtual index), which
+    on 16,384 points takes ~0.24 ms; one partition at the lower neighbour and the minimum above
+    it take ~0.02 ms. The virtual index and the interpolation are numpy's, term for term
+    (``tests/metrics/test_points.py`` compares them with ``np.percentile``).
+    """
+    n = len(s)
+    v = (n - 1) * (q / 100)
+    if v >= n - 1:  # numpy takes the last element for both neighbours
+        return float(s.max())
+    k = int(np.floor(v))
+    part = np.partition(s, k)
+    a, b = part[k], part[k + 1 :].min()
+    g = v - k
+    diff = b - a
+    return float(b - diff * (1 - g)) if g >= 0.5 else float(a + diff * g)
 
 
 def _check_percentile(percentile: float) -> None:

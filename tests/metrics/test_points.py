@@ -244,3 +244,15 @@ def test_bad_tau(tau: object) -> None:
 def test_bad_percentile() -> None:
     with pytest.raises(ValueError, match="percentile"):
         hausdorff(GOOD, GOOD, percentile=101)
+
+
+def test_hausdorff_percentile_equals_numpy_percentile() -> None:
+    from scdata.metrics.points import _percentile
+
+    rng = np.random.default_rng(11)
+    qs = [0.0, 0.1, 5.0, 25.0, 50.0, 90.0, 95.0, 99.9, 100.0, 33.3, 66.7, 95]
+    arrays = [rng.random(n) for n in (1, 2, 3, 7, 20, 101, 16384)]
+    arrays += [rng.integers(0, 4, size=50).astype(float), np.zeros(9), np.sqrt(rng.random(1000))]
+    for a in arrays:
+        for q in qs + list(rng.uniform(0, 100, size=20)):
+            assert _percentile(a, q) == float(np.percentile(a, q)), (len(a), q)
