@@ -136,3 +136,18 @@ def test_point_metrics_from_terms_and_the_confidence_curve_reuse_d1() -> None:
         precision_confidence_curve(pred, conf, gt, 0.01, d1=t.d1[:-1])
     with pytest.raises(ValueError, match=r"terms\.d2"):
         point_metrics_from_terms(type(t)(t.d1, np.array([np.nan])))
+
+
+def test_without_numba_the_pykdtree_path_gives_the_same_numbers(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    rng = np.random.default_rng(5)
+    p, g = rng.normal(size=(500, 3)), rng.normal(size=(600, 3))
+    d1, d2, op, og = nn.both_directions(p, g)
+    one = nn.nn_sq(p, g)
+    monkeypatch.setattr(nn, "_JIT", {})  # what _compile() leaves when numba cannot be imported
+    assert nn.backend() == "pykdtree"
+    e1, e2, oq, oh = nn.both_directions(p, g)
+    np.testing.assert_array_equal(unsorted(d1, op), unsorted(e1, oq))
+    np.testing.assert_array_equal(unsorted(d2, og), unsorted(e2, oh))
+    np.testing.assert_array_equal(nn.nn_sq(p, g), one)
