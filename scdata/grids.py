@@ -31,6 +31,7 @@ ones. A per-view placement is written and read only through :meth:`GridSpec.to_c
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -91,7 +92,7 @@ class GridSpec:
     frame: str = "camera"
 
     def __post_init__(self) -> None:
-        if not (self.voxel_size > 0 and np.isfinite(self.voxel_size)):
+        if not (self.voxel_size > 0 and math.isfinite(self.voxel_size)):  # (np: 5 us a call)
             raise ValueError(
                 f"GridSpec: voxel_size must be a positive number, got {self.voxel_size}"
             )
