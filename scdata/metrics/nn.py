@@ -11,8 +11,8 @@ backtracking, ~350 ns a point); this module instead answers a *leaf of query poi
    movement), down to at most ``leafsize`` points. Every node keeps the *exact* bounding box of
    its points; the grid only shapes the tree and never decides a distance. Points closer than
    the grid's resolution (identical codes) are ordered along their widest coordinate instead.
-2. **Query**: for each leaf of the query cloud's tree (up to 24 points, a compact
-   patch), one depth-first walk of the reference tree, nearer child first, prunes every node
+2. **Query**: for each leaf of the query cloud's tree (up to 24 points, a compact patch),
+   one depth-first walk of the reference tree, nearer child first, prunes every node
    whose box is farther from the leaf's box than the largest distance found so far for the
    group; each reference leaf reached is compared with all the group's points in a loop over a
    fixed-width block (SIMD across the group).
@@ -21,12 +21,15 @@ Both trees serve twice (reference in one direction, query groups in the other), 
 clouds costs two builds and two walks, in one compiled call. The result is exact, not
 approximate: every squared distance is ``dx*dx + dy*dy + dz*dz`` in float64 (no fused
 multiply-add: numba's default, as pykdtree), and a node is skipped only when its box proves
-no point in it can be closer, so each value equals pykdtree's (``tests/metrics/test_nn.py``
-compares them).
+no point in it can be closer (the box distance is the same sum over per-axis gaps that are
+never larger than a point's, and rounding is monotone, so it never exceeds a computed point
+distance), so each value equals pykdtree's (``tests/metrics/test_nn.py`` compares them). A
+leaf of equal points (a collapsed prediction) is scanned, and answered, for its first point.
 
 Hand-written because no library does this batched, both-direction query (pykdtree, scipy's
-cKDTree, Open3D and nanoflann all query point by point); ``benchmarks/bench_metrics.py``
-measures it against them. numba is a dependency; without it (or with ``SCDATA_NO_NUMBA=1``)
+cKDTree, Open3D's nanoflann-based KD-tree all query point by point);
+``benchmarks/bench_metrics.py`` measures it against pykdtree and Open3D in one run (scipy's
+cKDTree measured 2-3x slower than pykdtree: docs/PERFORMANCE.md). numba is a dependency; without it (or with ``SCDATA_NO_NUMBA=1``)
 :func:`both_directions` falls back to pykdtree, which gives the same numbers; :func:`backend`
 says which runs. The compiled code is single-threaded (parallelism is across samples, one
 process a core) and cached next to this module where that folder is writable.
