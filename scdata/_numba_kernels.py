@@ -31,22 +31,25 @@ def voxelize(p: Any, o: Any, h: float, n0: int, n1: int, n2: int, oob: int, out:
     spare = n0 * n1 * n2
     o0, o1, o2 = o[0], o[1], o[2]
     idx = np.empty(n, np.int64)
+    low = float(lo)
     for r in range(n):
         px = np.float64(p[r, 0])
         py = np.float64(p[r, 1])
         pz = np.float64(p[r, 2])
-        finite = np.isfinite(px) & np.isfinite(py) & np.isfinite(pz)
         x = np.floor((px - o0) / h)
         y = np.floor((py - o1) / h)
         z = np.floor((pz - o2) / h)
-        if oob == 2:
-            keep = finite
+        # a point with a NaN or infinite coordinate is skipped (NaN fails every comparison)
+        keep = (abs(px) < np.inf) & (abs(py) < np.inf) & (abs(pz) < np.inf)
+        if oob == 2:  # clip (only finite points reach the int conversion)
+            x = min(max(x, 0.0), n0 - 1.0)
+            y = min(max(y, 0.0), n1 - 1.0)
+            z = min(max(z, 0.0), n2 - 1.0)
         else:
-            keep = finite & (x >= lo) & (x < n0) & (y >= lo) & (y < n1) & (z >= lo) & (z < n2)
-        # clamped to the grid (NaN to 0) so that the int conversion is defined
-        i = int(min(max(x, 0.0), n0 - 1.0)) if x == x else 0
-        j = int(min(max(y, 0.0), n1 - 1.0)) if y == y else 0
-        k = int(min(max(z, 0.0), n2 - 1.0)) if z == z else 0
+            keep &= (x >= low) & (x < n0) & (y >= low) & (y < n1) & (z >= low) & (z < n2)
+        i = int(x) if keep else 0
+        j = int(y) if keep else 0
+        k = int(z) if keep else 0
         idx[r] = (i * n1 + j) * n2 + k if keep else spare
     for r in range(n):
         out[idx[r]] = True
