@@ -11,11 +11,14 @@ from __future__ import annotations
 
 import errno
 import os
+import sys
+import threading
 import time
 import zlib
 from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from functools import partial
 from pathlib import Path
@@ -68,6 +71,35 @@ DEPTH_QUEUE = 16
 #: what the helper thread reports per view: back-projection s (when it did it), ground truth s,
 #: its CPU s, compression CPU s
 _ViewTimes = tuple[float, float, float, float]
+
+
+#: Python's GIL switch interval while an object renders (Python's default: 5 ms). The render
+#: thread releases the GIL in every GL call and must take it back from the helper thread,
+#: which holds it in its Python code (numba, zlib and large numpy calls release it). A render
+#: beside a thread of pure Python took 18x its bare time at 5 ms a wait; in the job, 5 ms gave
+#: job / bare 0.71-0.85 where 1-2 ms gave 0.73-0.97 (a noisy shared 2-core machine;
+#: benchmarks/bench_render.py prints the ratio).
+GIL_SWITCH_INTERVAL_S = 1e-3
+_switch_lock = threading.Lock()
+_switch_users = [0, 0.0]  # renders in progress in this process, the interval before them
+
+
+@contextmanager
+def _fine_gil_switching() -> Iterator[None]:
+    """Lower ``sys.setswitchinterval`` to :data:`GIL_SWITCH_INTERVAL_S` while a render runs
+    (never raises it), and restore the previous value when the last concurrent render ends."""
+    with _switch_lock:
+        if _switch_users[0] == 0:
+            _switch_users[1] = sys.getswitchinterval()
+            sys.setswitchinterval(min(_switch_users[1], GIL_SWITCH_INTERVAL_S))
+        _switch_users[0] += 1
+    try:
+        yield
+    finally:
+        with _switch_lock:
+            _switch_users[0] -= 1
+            if _switch_users[0] == 0:
+                sys.setswitchinterval(_switch_users[1])
 
 
 @dataclass(frozen=True)
@@ -404,7 +436,7 @@ def render_object(
     # the helper as partial clouds (kept for the shard anyway; a depth image is 1.2 MB), so
     # the object's ground truth hides behind up to PIPELINE_DEPTH renders. Every view writes
     # only its own rows, so the result does not depend on the timing.
-    with ThreadPoolExecutor(max_workers=1) as pool:
+    with ThreadPoolExecutor(max_workers=1) as pool, _fine_gil_switching():
         gt_future = pool.submit(ground_truth)
         pending: deque[Future[_ViewTimes]] = deque()
         for i, view in enumerate(vs):

@@ -127,3 +127,27 @@ def test_same_result_whichever_thread_back_projects(
         monkeypatch.setattr(pl, "DEPTH_QUEUE", depth_queue)
         render_objects(sources_from_paths([meshes]), tmp_path / name, cfg, jobs=1, progress=False)
     assert_same_shard_dirs(tmp_path / "render", tmp_path / "helper")
+
+
+def test_gil_switch_interval_lowered_while_rendering_then_restored(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import scdata.render.pipeline as pl
+
+    seen: list[float] = []
+    real = pl.view_record
+
+    def spy(*a: object, **k: object) -> object:
+        seen.append(sys.getswitchinterval())
+        return real(*a, **k)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(pl, "view_record", spy)
+    before = sys.getswitchinterval()
+    try:
+        sys.setswitchinterval(0.004)
+        meshes = write_meshes(tmp_path / "m", n_good=1)
+        render_objects(sources_from_paths([meshes]), tmp_path / "o", CFG, jobs=1, progress=False)
+        assert seen and max(seen) == pytest.approx(pl.GIL_SWITCH_INTERVAL_S)
+        assert sys.getswitchinterval() == pytest.approx(0.004)  # the caller's value is back
+    finally:
+        sys.setswitchinterval(before)
