@@ -69,6 +69,24 @@ def corner_axis(q0: float, q1: float, q2: float, m0: float, m1: float, m2: float
     return int(min(max(u, -1.0), n + 1.0))
 
 
+@jit(inline="always")  # type: ignore[misc]
+def affine(q0: float, q1: float, q2: float, A: Any) -> tuple[float, float, float]:
+    # u = M q + b per axis, summed left to right; A = (M row 0, b0, M row 1, b1, M row 2, b2).
+    u = q0 * A[0]
+    u = u + q1 * A[1]
+    u = u + q2 * A[2]
+    u = u + A[3]
+    v = q0 * A[4]
+    v = v + q1 * A[5]
+    v = v + q2 * A[6]
+    v = v + A[7]
+    w = q0 * A[8]
+    w = w + q1 * A[9]
+    w = w + q2 * A[10]
+    w = w + A[11]
+    return u, v, w
+
+
 @jit  # type: ignore[misc]
 def mark_corners(q: Any, M: Any, b: Any, n0: int, n1: int, n2: int, first: int, out: Any) -> None:  # fmt: skip
     # The "drop" / "drop_first" rule of floor_corners for the lattice points q (3, K) of
@@ -78,6 +96,7 @@ def mark_corners(q: Any, M: Any, b: Any, n0: int, n1: int, n2: int, first: int, 
     m00, m01, m02, b0 = M[0, 0], M[0, 1], M[0, 2], b[0]
     m10, m11, m12, b1 = M[1, 0], M[1, 1], M[1, 2], b[1]
     m20, m21, m22, b2 = M[2, 0], M[2, 1], M[2, 2], b[2]
+    A = (m00, m01, m02, b0, m10, m11, m12, b1, m20, m21, m22, b2)
     low = first + 1.0
     h0, h1, h2 = n0 + 1.0, n1 + 1.0, n2 + 1.0
     spare = n0 * n1 * n2
@@ -87,18 +106,7 @@ def mark_corners(q: Any, M: Any, b: Any, n0: int, n1: int, n2: int, first: int, 
         q0 = np.float64(q[0, c])
         q1 = np.float64(q[1, c])
         q2 = np.float64(q[2, c])
-        u = q0 * m00
-        u = u + q1 * m01
-        u = u + q2 * m02
-        u = u + b0
-        v = q0 * m10
-        v = v + q1 * m11
-        v = v + q2 * m12
-        v = v + b1
-        w = q0 * m20
-        w = w + q1 * m21
-        w = w + q2 * m22
-        w = w + b2
+        u, v, w = affine(q0, q1, q2, A)
         keep = (u >= low) & (u < h0) & (v >= low) & (v < h1) & (w >= low) & (w < h2)
         i = int(min(max(u, 1.0), h0))
         j = int(min(max(v, 1.0), h1))
@@ -158,6 +166,7 @@ def floor_corners_band(q: Any, M: Any, b: Any, Minv: Any, packed: Any, lo: Any, 
     m00, m01, m02, b0 = M[0, 0], M[0, 1], M[0, 2], b[0]
     m10, m11, m12, b1 = M[1, 0], M[1, 1], M[1, 2], b[1]
     m20, m21, m22, b2 = M[2, 0], M[2, 1], M[2, 2], b[2]
+    A = (m00, m01, m02, b0, m10, m11, m12, b1, m20, m21, m22, b2)
     c0, c1, c2 = Minv[0, 2], Minv[1, 2], Minv[2, 2]
     for i in range(first, n0):
         for j in range(first, n1):
@@ -183,18 +192,7 @@ def floor_corners_band(q: Any, M: Any, b: Any, Minv: Any, packed: Any, lo: Any, 
                 q2 = np.floor(a2 + c2 * u2 + 0.5)
                 if not bit(packed, lo, q0, q1, q2):
                     continue
-                u = q0 * m00
-                u = u + q1 * m01
-                u = u + q2 * m02
-                u = u + b0
-                v = q0 * m10
-                v = v + q1 * m11
-                v = v + q2 * m12
-                v = v + b1
-                w = q0 * m20
-                w = w + q1 * m21
-                w = w + q2 * m22
-                w = w + b2
+                u, v, w = affine(q0, q1, q2, A)
                 if int(u) - 1 == i and int(v) - 1 == j and int(w) - 1 == mid:
                     for kk in range(start, k):
                         out[row + kk] = True

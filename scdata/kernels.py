@@ -21,6 +21,7 @@ numpy code; :func:`backend` says which runs. Compiled code is cached next to thi
 
 from __future__ import annotations
 
+import importlib
 import os
 from typing import Any
 
@@ -33,25 +34,34 @@ OOB_CODES = {"drop": 0, "drop_first": 1, "clip": 2}
 _JIT: dict[str, Any] | None = None
 
 
+def numba_loops(module: str) -> Any | None:
+    """Import the numba loops of ``module`` (e.g. ``"scdata._numba_kernels"``), or ``None`` when
+    ``SCDATA_NO_NUMBA=1`` is set or numba cannot be imported here (the caller then runs its
+    library code: numpy / scipy here, pykdtree in :mod:`scdata.metrics.nn`)."""
+    if os.environ.get("SCDATA_NO_NUMBA"):
+        return None
+    try:
+        return importlib.import_module(module)
+    except Exception:  # numba not installed, or broken on this platform
+        return None
+
+
 def _compile() -> dict[str, Any]:
     global _JIT
     if _JIT is not None:
         return _JIT
-    if os.environ.get("SCDATA_NO_NUMBA"):
-        _JIT = {}
-        return _JIT
-    try:
-        from scdata import _numba_kernels as nk
-    except Exception:  # numba not installed, or broken on this platform: the numpy code runs
-        _JIT = {}
-        return _JIT
-    _JIT = {
-        "voxelize": nk.voxelize,
-        "floor_corners": nk.floor_corners,
-        "floor_corners_band": nk.floor_corners_band,
-        "mark_corners": nk.mark_corners,
-        "resample": nk.resample,
-    }
+    nk = numba_loops("scdata._numba_kernels")
+    _JIT = (
+        {}
+        if nk is None
+        else {
+            "voxelize": nk.voxelize,
+            "floor_corners": nk.floor_corners,
+            "floor_corners_band": nk.floor_corners_band,
+            "mark_corners": nk.mark_corners,
+            "resample": nk.resample,
+        }
+    )
     return _JIT
 
 

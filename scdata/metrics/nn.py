@@ -37,7 +37,6 @@ process a core) and cached next to this module where that folder is writable.
 
 from __future__ import annotations
 
-import os
 from typing import Any
 
 import numpy as np
@@ -54,17 +53,11 @@ _JIT: dict[str, Any] | None = None
 
 def _compile() -> dict[str, Any]:
     global _JIT
-    if _JIT is not None:
-        return _JIT
-    if os.environ.get("SCDATA_NO_NUMBA"):
-        _JIT = {}
-        return _JIT
-    try:
-        from scdata.metrics import _nn_jit
-    except Exception:  # not installed, or broken on this platform: pykdtree runs
-        _JIT = {}
-        return _JIT
-    _JIT = {"both": _nn_jit.both, "one": _nn_jit.one}
+    if _JIT is None:
+        from scdata.kernels import numba_loops
+
+        nn = numba_loops("scdata.metrics._nn_jit")
+        _JIT = {} if nn is None else {"both": nn.both, "one": nn.one}
     return _JIT
 
 
