@@ -58,7 +58,6 @@ def _compile() -> dict[str, Any]:
             "voxelize": nk.voxelize,
             "floor_corners": nk.floor_corners,
             "floor_corners_band": nk.floor_corners_band,
-            "mark_corners": nk.mark_corners,
             "resample": nk.resample,
         }
     )

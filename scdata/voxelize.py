@@ -212,17 +212,13 @@ class CornerSet:
     """
 
     solid: Occupancy
-    _box: NDArray[np.int64] = field(init=False, repr=False)
     _kept: dict[int, NDArray[np.int16]] = field(default_factory=dict, init=False, repr=False)
     _cols: dict[int, NDArray[np.int16]] = field(default_factory=dict, init=False, repr=False)
     _lazy: dict[str, Any] = field(default_factory=dict, init=False, repr=False)
     max_level: int = 4
 
-    def __post_init__(self) -> None:
-        self._box = self.solid.box
-
     def _sub(self) -> NDArray[np.bool_]:
-        lo, hi = self._box
+        lo, hi = self.box
         return np.asarray(self.solid.grid[lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]], bool)
 
     @property
@@ -231,7 +227,7 @@ class CornerSet:
         if "levels" not in self._lazy:
             from scipy.ndimage import distance_transform_edt
 
-            if not (self._box[1] > self._box[0]).all():
+            if not (self.box[1] > self.box[0]).all():
                 self._lazy["levels"] = np.zeros((0, 0, 0), dtype=np.uint8)
                 return self._lazy["levels"]
             depth = distance_transform_edt(np.pad(self._sub(), 1))[1:-1, 1:-1, 1:-1]
@@ -250,7 +246,7 @@ class CornerSet:
 
             sub = self._sub()
             inner = binary_erosion(sub, np.ones((3, 3, 3), bool), border_value=0)
-            band = np.argwhere(sub & ~inner) + self._box[0]
+            band = np.argwhere(sub & ~inner) + self.box[0]
             self._lazy["boundary"] = np.ascontiguousarray(band.T.astype(np.int16))
         return self._lazy["boundary"]
 
@@ -267,8 +263,8 @@ class CornerSet:
 
     @property
     def box(self) -> NDArray[np.int64]:
-        """(2, 3): the lattice box ``[lo, hi)`` holding every filled voxel."""
-        return self._box
+        """(2, 3): the lattice box ``[lo, hi)`` holding every filled voxel (the solid's)."""
+        return self.solid.box
 
     def band_rule_applies(self, M: NDArray[np.float64], out_of_bounds: str) -> bool:
         """Whether the boundary corners plus one lattice point per view voxel mark exactly the
@@ -341,12 +337,12 @@ class CornerSet:
     def corners(self, level: int) -> NDArray[np.int16]:
         """Kept corner indices (K, 3) int16 of the solid's lattice at thinning ``level``."""
         if level == 0 and level not in self._kept:  # every filled corner
-            self._kept[0] = (np.argwhere(self._sub()) + self._box[0]).astype(np.int16)
+            self._kept[0] = (np.argwhere(self._sub()) + self.box[0]).astype(np.int16)
         if level not in self._kept:
             if self._levels.size == 0:
                 self._kept[level] = np.zeros((0, 3), dtype=np.int16)
                 return self._kept[level]
-            lo, hi = self._box
+            lo, hi = self.box
             solid = self._sub()
             lev = np.minimum(self._levels, level)
             keep = np.zeros(solid.shape, dtype=bool)
