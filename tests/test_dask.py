@@ -194,7 +194,7 @@ def test_bench_builds_adapters_on_the_workers(
     data, _, ref = sb
     out = tmp_path / "dask"
     cfg = BenchConfig(splits=tuple(BENCH_SPLITS.split(",")), chunk_size=4, batch_size=2,
-                      gallery=2, progress=False)  # fmt: skip
+                      gallery=0, progress=False)  # fmt: skip
     refs = [AdapterRef.of("partial"), AdapterRef.of("oracle")]
     spec = ExecutorSpec(scheduler=cluster.scheduler_address)
     with Client(cluster) as client, get_task_stream(client) as ts:
@@ -208,7 +208,7 @@ def test_bench_builds_adapters_on_the_workers(
         assert len(names) == len(set(names)) and set(names) <= want
     assert set().union(*built.values()) == want
     assert [r.adapter for r in res.runs] == ["partial", "partial", "oracle", "oracle"]
-    write_report(res)
+    write_report(res, figures=False)
     assert_same_bench_reports(ref, out)
 
 

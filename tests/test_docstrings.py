@@ -43,6 +43,7 @@ MODULES = [
     "scdata.occupancy",
     "scdata.camera",
     "scdata.fps",
+    "scdata.docstrings",
     *_submodules(scdata.models),
 ]
 
@@ -189,3 +190,65 @@ def test_the_checks_can_fail() -> None:
     for test in doctest.DocTestFinder().find(f, "f", globs={"f": f}):
         runner.run(test, out=lambda s: None)
     assert runner.summarize(verbose=False).failed == 1
+
+
+def _placeholder_owners() -> list[tuple[str, str, bool]]:
+    """(file:line, name, decorated with fill_doc) of every definition in scdata/ whose
+    docstring holds a ``%(key)s`` placeholder (read from the source: nothing imported)."""
+    import ast
+    import re
+    from pathlib import Path
+
+    root = Path(scdata.metrics.__file__).parents[1]
+    out = []
+    for path in sorted(root.rglob("*.py")):
+        tree = ast.parse(path.read_text(), str(path))
+        for node in ast.walk(tree):
+            if not isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef):
+                continue
+            doc = ast.get_docstring(node, clean=False) or ""
+            if not re.search(r"^\s*%\(\w+\)s\s*$", doc, re.M):
+                continue
+            names = {
+                d.id if isinstance(d, ast.Name) else getattr(d, "attr", "")
+                for d in node.decorator_list
+            }
+            out.append((f"{path.relative_to(root)}:{node.lineno}", node.name, "fill_doc" in names))
+    return out
+
+
+def test_every_docstring_placeholder_is_filled() -> None:
+    """A ``%(key)s`` line is shared text (scdata.docstrings): its definition must carry
+    ``@fill_doc``, else help() would show the placeholder; the filled text has none left."""
+    owners = _placeholder_owners()
+    assert len(owners) >= 10  # the metrics' shared parameters (the scan does find them)
+    assert not [o for o in owners if not o[2]], [o for o in owners if not o[2]]
+    from scdata.metrics import points, stats
+
+    for f, text in (
+        (points.chamfer_l1, "pred : array_like"),
+        (points.fscore, "pred : array_like"),
+        (stats.summarize, "n_boot : int"),
+    ):
+        doc = f.__doc__ or ""
+        assert "%(" not in doc and text in doc, f.__name__
+
+
+def test_fill_docstring_indents_and_refuses_what_it_cannot_fill() -> None:
+    from scdata.docstrings import DOCS, fill_doc, fill_docstring
+
+    doc = "Summary.\n\n        Raises\n        ------\n        %(raises_cloud)s\n        "
+    filled = fill_docstring(doc)
+    want = "\n".join("        " + x for x in DOCS["raises_cloud"].split("\n"))
+    assert filled == "Summary.\n\n        Raises\n        ------\n" + want + "\n        "
+    assert fill_docstring("95% of %d points, no placeholder") == "95% of %d points, no placeholder"
+    with pytest.raises(KeyError, match=r"mod\.f: no shared docstring text 'nope'"):
+        fill_docstring("    %(nope)s", "mod.f")
+    with pytest.raises(ValueError, match="must stand alone on its line"):
+        fill_docstring("    see %(raises_cloud)s here")
+
+    def g() -> None:
+        pass
+
+    g.__doc__ = None  # python -OO strips docstrings: left alone
+    assert fill_doc(g) is g and g.__doc__ is None

@@ -114,7 +114,7 @@ def bench_argv(data: tuple[Path, Path], out: Path) -> list[str]:
     split_dir, _ = data
     return ["bench", str(split_dir), "--out", str(out), "--adapter", "partial", "--adapter",
             "oracle", "--splits", BENCH_SPLITS, "--chunk-size", "4", "--batch-size", "2",
-            "--gallery", "2", "--no-progress"]  # fmt: skip
+            "--no-plots", "--no-progress"]  # fmt: skip
 
 
 def n_score_samples(data: tuple[Path, Path]) -> int:
@@ -333,7 +333,7 @@ def test_bench_rerun_resumes_finished_chunks(tmp_path: Path, data: tuple[Path, P
     done = sorted(p.relative_to(out) for p in (out / "runs").rglob("chunk_*.csv"))
     assert len(done) == 5
     cfg = BenchConfig(splits=tuple(BENCH_SPLITS.split(",")), chunk_size=4, batch_size=2,
-                      gallery=2, progress=False)  # fmt: skip
+                      gallery=0, progress=False)  # fmt: skip
     res = run_bench([AdapterRef.of("partial"), AdapterRef.of("oracle")], data[0], out, cfg)
     assert sum(r.chunks_resumed for r in res.runs) == 5
     assert sum(r.chunks_total for r in res.runs) == 10  # 16 + 4 samples, 2 adapters

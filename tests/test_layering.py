@@ -78,6 +78,8 @@ LAYERS: dict[str, int] = {
             "numba_kernels",
             "occupancy",
             "reconstruction",
+            "bounds",
+            "docstrings",
         ),
         CORE,
     ),

@@ -15,7 +15,7 @@ points by the seed's gradient-based sampler, :func:`scdata.adapters.sampling.sam
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal, Protocol, runtime_checkable
 
 import numpy as np
@@ -62,6 +62,12 @@ class PointsOutput:
     points: NDArray[np.floating[Any]]
     confidence: NDArray[np.floating[Any]] | None = None
 
+    def to_numpy(self) -> PointsOutput:
+        """This output with numpy arrays (``np.asarray`` of what the model returned, e.g. a
+        CPU tensor or a list), values and dtypes unchanged; checks come later."""
+        c = None if self.confidence is None else np.asarray(self.confidence)
+        return replace(self, points=np.asarray(self.points), confidence=c)
+
 
 @dataclass(frozen=True)
 class GridOutput:
@@ -70,6 +76,10 @@ class GridOutput:
     grid: NDArray[Any]
     convention: str = "varley"
 
+    def to_numpy(self) -> GridOutput:
+        """This output with a numpy grid (see :meth:`PointsOutput.to_numpy`)."""
+        return replace(self, grid=np.asarray(self.grid))
+
 
 @dataclass(frozen=True)
 class MeshOutput:
@@ -77,6 +87,10 @@ class MeshOutput:
 
     vertices: NDArray[np.floating[Any]]
     faces: NDArray[np.integer[Any]]
+
+    def to_numpy(self) -> MeshOutput:
+        """This output with numpy arrays (see :meth:`PointsOutput.to_numpy`)."""
+        return replace(self, vertices=np.asarray(self.vertices), faces=np.asarray(self.faces))
 
 
 @dataclass(frozen=True)
@@ -110,6 +124,8 @@ class ImplicitOutput:
 
 
 Output = PointsOutput | GridOutput | MeshOutput | ImplicitOutput
+#: The outputs made of arrays alone (each has ``to_numpy()``); an ImplicitOutput holds a function.
+ARRAY_OUTPUTS = (PointsOutput, GridOutput, MeshOutput)
 
 
 @runtime_checkable

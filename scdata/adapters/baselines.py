@@ -20,6 +20,7 @@ silhouette, or in front of the observed surface, lies in space the camera saw to
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -28,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from scdata.adapters.base import InputSpec, ModelInput, Output, PointsOutput
+from scdata.bounds import bounded, check_bounds
 
 #: Confidence given to points the baselines infer (observed points get 1).
 INFERRED_CONFIDENCE = 0.5
@@ -187,6 +189,7 @@ def _rim_points(p: NDArray[np.float64], depth_map: ViewDepthMap) -> NDArray[np.f
     return rim if len(rim) >= 3 else p
 
 
+@dataclass(frozen=True)
 class MirrorAdapter(_PointCloudBaseline):
     """Symmetry completion (after Bohg et al. 2011): reflect the partial through a plane.
 
@@ -215,35 +218,21 @@ class MirrorAdapter(_PointCloudBaseline):
     name = "mirror"
     input_spec = InputSpec(n_points=None, frame="camera")
 
-    def __init__(
-        self,
-        n_directions: int = 48,
-        n_offsets: int = 16,
-        search_points: int = 384,
-        tolerance: float = 0.02,
-        margin: float = 0.01,
-        novelty: float = 0.05,
-        cells: int = 32,
-        rim_percentile: float = 90.0,
-        seed: int = 0,
-        plane: str = "view",
-    ) -> None:
-        if plane not in ("view", "search"):
-            raise ValueError(f"MirrorAdapter: plane must be 'view' or 'search', got {plane!r}")
-        self.plane = plane
-        if n_directions < 1 or n_offsets < 1 or search_points < 1 or cells < 4:
-            raise ValueError(
-                "MirrorAdapter: n_directions, n_offsets, search_points >= 1, cells >= 4"
-            )
-        self.n_directions = n_directions
-        self.n_offsets = n_offsets
-        self.search_points = search_points
-        self.tolerance = tolerance
-        self.margin = margin
-        self.novelty = novelty
-        self.cells = cells
-        self.rim_percentile = rim_percentile
-        self.seed = seed
+    n_directions: int = bounded(48, ge=1)
+    n_offsets: int = bounded(16, ge=1)
+    search_points: int = bounded(384, ge=1)
+    tolerance: float = bounded(0.02, ge=0, le=1)
+    margin: float = bounded(0.01, ge=0, finite=True)
+    novelty: float = bounded(0.05, ge=0, finite=True)
+    cells: int = bounded(32, ge=4)
+    rim_percentile: float = bounded(90.0, ge=0, le=100)
+    seed: int = 0
+    plane: str = "view"
+
+    def __post_init__(self) -> None:
+        if self.plane not in ("view", "search"):
+            raise ValueError(f"MirrorAdapter: plane must be 'view' or 'search', got {self.plane!r}")
+        check_bounds(self)
 
     def candidate_normals(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
         v = view_direction(points)
@@ -330,6 +319,7 @@ class MirrorAdapter(_PointCloudBaseline):
         return np.vstack([p, refl]).astype(np.float32), conf
 
 
+@dataclass(frozen=True)
 class ExtrudeAdapter(_PointCloudBaseline):
     """Depth extrusion: extend the visible surface along the viewing rays.
 
@@ -347,29 +337,26 @@ class ExtrudeAdapter(_PointCloudBaseline):
     name = "extrude"
     input_spec = InputSpec(n_points=None, frame="camera")
 
-    def __init__(
-        self,
-        thickness: float | None = None,
-        thickness_scale: float = 1.0,
-        samples_per_ray: int = 8,
-        mode: str = "surface",
-        max_points: int = 16384,
-        cells: int = 32,
-        seed: int = 0,
-    ) -> None:
-        if mode not in ("surface", "solid"):
-            raise ValueError(f"ExtrudeAdapter: mode must be 'surface' or 'solid', got {mode!r}")
-        if samples_per_ray < 1 or max_points < 1:
-            raise ValueError("ExtrudeAdapter: samples_per_ray and max_points must be >= 1")
-        if thickness is not None and thickness <= 0:
-            raise ValueError("ExtrudeAdapter: thickness must be positive")
-        self.thickness = thickness
-        self.thickness_scale = thickness_scale
-        self.samples_per_ray = samples_per_ray
-        self.mode = mode
-        self.max_points = max_points
-        self.cells = cells
-        self.seed = seed
+    thickness: float | None = None
+    thickness_scale: float = bounded(1.0, gt=0, finite=True)
+    samples_per_ray: int = bounded(8, ge=1)
+    mode: str = "surface"
+    max_points: int = bounded(16384, ge=1)
+    cells: int = bounded(32, ge=4)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("surface", "solid"):
+            raise ValueError(
+                f"ExtrudeAdapter: mode must be 'surface' or 'solid', got {self.mode!r}"
+            )
+        if self.thickness is not None and not (
+            math.isfinite(self.thickness) and self.thickness > 0
+        ):
+            raise ValueError(
+                f"ExtrudeAdapter: thickness must be None or finite and > 0, got {self.thickness!r}"
+            )
+        check_bounds(self)
 
     def estimate_thickness(self, points: NDArray[np.float64]) -> float:
         if self.thickness is not None:

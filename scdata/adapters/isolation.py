@@ -37,17 +37,15 @@ import subprocess
 import sys
 import weakref
 from collections.abc import Mapping, Sequence
-from dataclasses import replace
 from multiprocessing.connection import Connection
 from typing import Any
 
 import numpy as np
 
 from scdata.adapters.base import (
-    GridOutput,
+    ARRAY_OUTPUTS,
     ImplicitOutput,
     InputSpec,
-    MeshOutput,
     ModelInput,
     Output,
     PointsOutput,
@@ -292,13 +290,8 @@ def _portable(out: Any, inp: ModelInput | None, sampler: SamplerConfig | None) -
         if isinstance(out, ImplicitOutput):
             points, conf = implicit_points(out, sampler, where)
             return PointsOutput(np.asarray(points), conf)
-        if isinstance(out, PointsOutput):
-            c = None if out.confidence is None else np.asarray(out.confidence)
-            return replace(out, points=np.asarray(out.points), confidence=c)
-        if isinstance(out, GridOutput):
-            return replace(out, grid=np.asarray(out.grid))
-        if isinstance(out, MeshOutput):
-            return replace(out, vertices=np.asarray(out.vertices), faces=np.asarray(out.faces))
+        if isinstance(out, ARRAY_OUTPUTS):
+            return out.to_numpy()
         return out
     except (Exception, SystemExit) as e:  # the sampler calls the model's function
         if isinstance(e, AdapterOutputError):

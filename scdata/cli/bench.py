@@ -9,7 +9,7 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
-from scdata.cli.common import add_executor_args, die, executor_from_args, seed_value
+from scdata.cli.common import add_executor_args, add_seed, die, executor_from_args
 from scdata.cli.logs import info
 from scdata.jobs import to_jsonable
 
@@ -53,9 +53,7 @@ def add_parser(sub: Any) -> None:
                    help="comma-separated splits (default: train_views,holdout_views,holdout_models)")  # fmt: skip
     p.add_argument("--limit", type=int, default=None,
                    help="at most N samples per split: a seeded random subset")  # fmt: skip
-    p.add_argument(
-        "--seed", type=seed_value, default=0, help="subset / input-draw seed (default 0)"
-    )
+    add_seed(p, what="subset / input-draw seed")
     p.add_argument("--batch-size", type=int, default=16)
     p.add_argument("--chunk-size", type=int, default=128,
                    help="samples per chunk: the unit of resume and of a worker's task (default 128)")  # fmt: skip
@@ -66,14 +64,16 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--mesh-method", default="varley",
                    choices=["varley", "varley-corrected", "marching-cubes"],
                    help="with --gt-meshes: how grid completions are meshed (default varley)")  # fmt: skip
-    p.add_argument("--gallery", type=int, default=1,
+    p.add_argument("--gallery", type=int, default=None,
                    help="the gallery shows each model's K best, its median and K worst samples "
-                        "(default 1; 0: no gallery)")  # fmt: skip
+                        "(default 1, with --no-plots 0; 0: no gallery)")  # fmt: skip
     p.add_argument("--save-completions", action="store_true",
                    help="also write every completion where `scdata score` reads it: "
                         "REPORT/completions/<adapter>/<split>/<object>/<view id>.npy (camera frame)")  # fmt: skip
     p.add_argument("--no-resume", action="store_true", help="redo finished chunks")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-plots", action="store_true",
+                   help="no PNG figures and no gallery (tables, scores and summary as ever)")  # fmt: skip
     p.add_argument("--list-adapters", action="store_true",
                    help="list the known adapters and their --adapter-arg keys, and exit")  # fmt: skip
     p.add_argument("--grasp", action="store_true",
@@ -121,6 +121,9 @@ def run(args: argparse.Namespace) -> int:
         return die("give SPLITDIR and --out REPORT (or --list-adapters)")
     if not args.adapters:
         return die("give at least one --adapter (e.g. --adapter partial --adapter oracle)")
+    if args.no_plots and args.gallery:
+        return die("--gallery draws figures: it does nothing with --no-plots")
+    gallery = args.gallery if args.gallery is not None else (0 if args.no_plots else 1)
     if args.grasp:
         from scdata.grasp import require
 
@@ -153,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
                 mesh_method=args.mesh_method,
             ),
             gt_meshes=args.gt_meshes,
-            gallery=args.gallery,
+            gallery=gallery,
             save_completions=args.save_completions or args.grasp,
             resume=not args.no_resume,
             progress=not args.no_progress,
@@ -168,10 +171,11 @@ def run(args: argparse.Namespace) -> int:
             extras = partial(grasp_report_extras, top_k=args.grasp_top_k, meshes=args.meshes,
                              support=args.grasp_support,
                              cache_dir=args.grasp_cache, executor=executor,
-                             progress=not args.no_progress, resume=not args.no_resume, log=say)  # fmt: skip
+                             progress=not args.no_progress, resume=not args.no_resume,
+                             figures=not args.no_plots, log=say)  # fmt: skip
         result, files = run_bench_report(adapters, args.split_dir, Path(args.out), cfg,
                                          log=say, executor=executor, report_extras=extras,
-                                         table=args.table)  # fmt: skip
+                                         table=args.table, figures=not args.no_plots)  # fmt: skip
     except AdapterLoadError as e:
         return die(str(e))
     except OSError as e:  # LockError (another run on --out), unwritable folder, full disk

@@ -32,9 +32,9 @@ def seed_value(text: str) -> int:
     return v
 
 
-def add_seed(p: argparse.ArgumentParser, default: int = 0) -> None:
-    p.add_argument("--seed", type=seed_value, default=default,
-                   help=f"random seed (default {default})")  # fmt: skip
+def add_seed(p: argparse.ArgumentParser, default: int = 0, what: str = "random seed") -> None:
+    """The one ``--seed`` flag (:func:`seed_value`); ``what`` says what it seeds."""
+    p.add_argument("--seed", type=seed_value, default=default, help=f"{what} (default {default})")
 
 
 def add_executor_args(p: argparse.ArgumentParser) -> None:

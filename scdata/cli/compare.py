@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from scdata.cli.common import die, seed_value
+from scdata.cli.common import add_seed, die
 from scdata.cli.logs import info
 
 
@@ -36,7 +36,7 @@ def add_parser(subparsers: Any) -> None:
     )
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--n-boot", type=int, default=1000, help="bootstrap resamples (default 1000)")
-    p.add_argument("--seed", type=seed_value, default=0, help="bootstrap seed (default 0)")
+    add_seed(p, what="bootstrap seed")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.set_defaults(func=run)
 

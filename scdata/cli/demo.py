@@ -7,7 +7,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from scdata.cli.common import die, seed_value
+from scdata.cli.common import add_seed, die
 from scdata.runs import demo as demo_run
 from scdata.runs.demo import DEFAULT_LIMIT, DEFAULT_VIEWS, run_demo
 
@@ -32,7 +32,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--limit", type=int, default=DEFAULT_LIMIT,
                    help=f"samples per split benchmarked, seeded subset (default {DEFAULT_LIMIT}; 0 = all)")  # fmt: skip
     p.add_argument("--renderer", default="auto", choices=["auto", "osmesa", "egl", "raycast"])
-    p.add_argument("--seed", type=seed_value, default=0)
+    add_seed(p)
     p.add_argument("--hypernet-steps", type=int, default=0,
                    help="also train the tiny hypernetwork this many steps and benchmark it "
                         "(needs torch; default 0: off)")  # fmt: skip

@@ -10,10 +10,10 @@ from typing import Any
 from scdata.cli.common import (
     add_completion_args,
     add_executor_args,
+    add_seed,
     add_split_and_completions,
     die,
     executor_from_args,
-    seed_value,
     splits_and_completions_from_args,
 )
 from scdata.cli.logs import info
@@ -67,9 +67,7 @@ def add_parser(subparsers: Any) -> None:
         default="hyperpcr",
         help="grid convention of the Jaccard correlated with (default hyperpcr)",
     )
-    p.add_argument(
-        "--seed", type=seed_value, default=0, help="planner and bootstrap seed (default 0)"
-    )
+    add_seed(p, what="planner and bootstrap seed")
     p.add_argument("--n-boot", type=int, default=1000, help="bootstrap resamples (default 1000)")
     p.add_argument("--chunk-size", type=int, default=16, help="samples per parallel task")
     p.add_argument("--label", default=None, help="a name for these completions (e.g. the model)")

@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from scdata.cli.common import seed_value
+from scdata.cli.common import add_seed
 
 
 def add_parser(subparsers: Any) -> None:
@@ -34,7 +34,7 @@ def add_parser(subparsers: Any) -> None:
         help="frame of _camera_pose.npy (default: the Gazebo camera link)",
     )
     v.add_argument("--surface-points", type=int, default=16384)
-    v.add_argument("--seed", type=seed_value, default=0)
+    add_seed(v)
     v.add_argument("--objects", default=None, help="comma-separated subset of objects")
     v.set_defaults(func=run)
 

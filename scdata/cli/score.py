@@ -12,10 +12,10 @@ from typing import Any
 from scdata.cli.common import (
     add_completion_args,
     add_executor_args,
+    add_seed,
     add_split_and_completions,
     die,
     executor_from_args,
-    seed_value,
     splits_and_completions_from_args,
 )
 from scdata.cli.logs import info
@@ -77,9 +77,7 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--n-boot", type=int, default=1000, help="bootstrap resamples (default 1000)")
     p.add_argument("--chunk-size", type=int, default=256, help="samples per parallel task")
     p.add_argument("--label", default=None, help="a name for these completions (e.g. the model)")
-    p.add_argument(
-        "--seed", type=seed_value, default=0, help="seed for mesh sampling and the bootstrap"
-    )
+    add_seed(p, what="seed for mesh sampling and the bootstrap")
     p.add_argument("--no-verify", action="store_true",
                    help="score a split file even when its recorded split name or sha256 differs "
                         "from its file name / manifest.json (recorded in the provenance)")  # fmt: skip

@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from scdata.cli.common import seed_value
+from scdata.cli.common import add_seed
 
 
 def add_parser(subparsers: Any) -> None:
@@ -20,7 +20,7 @@ def add_parser(subparsers: Any) -> None:
     )
     p.add_argument("shards", help="folder of shard files (*.h5)")
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--seed", type=seed_value, default=0, help="split seed (default 0)")
+    add_seed(p, what="split seed")
     p.add_argument(
         "--list",
         dest="list_file",

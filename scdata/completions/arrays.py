@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from scdata.completion import Completion, CompletionError
 from scdata.completions.frames import as_frame
+from scdata.docstrings import fill_doc
 from scdata.grids import GRID_RESOLUTION
 from scdata.occupancy import binarize
 
@@ -30,6 +31,7 @@ def plain_array(a: Any, where: str) -> NDArray[Any]:
     return arr
 
 
+@fill_doc
 def completion_from_array(
     sample_id: str,
     array: NDArray[Any],
@@ -44,8 +46,7 @@ def completion_from_array(
 
     Parameters
     ----------
-    sample_id : str
-        ``<object>/<view_id>``.
+    %(completion_sample_id)s
     array : ndarray
         Points ``(M, 3)`` float, points + confidence ``(M, 4)`` float (confidence in the 4th
         column), or a ``(40, 40, 40)`` grid: bool, 0/1 integer or probabilities in ``[0, 1]``.
@@ -119,6 +120,7 @@ def completion_from_array(
     )
 
 
+@fill_doc
 def completion_from_mesh(
     sample_id: str,
     vertices: NDArray[Any],
@@ -132,8 +134,7 @@ def completion_from_mesh(
 
     Parameters
     ----------
-    sample_id : str
-        ``<object>/<view_id>``.
+    %(completion_sample_id)s
     vertices : ndarray
         ``(V, 3)`` float, in the declared frame.
     faces : ndarray

@@ -36,12 +36,13 @@ def grasp_bench(
     resume: bool = True,
     n_boot: int = 1000,
     grid_convention: str = "varley",
+    figure: bool = True,
     log: Callable[[str], None] | None = None,
 ) -> dict[tuple[str, str], GraspRun]:
     """Grasp-score every (adapter, split) of a :class:`scdata.runs.bench.BenchResult` whose
     completions were saved; returns ``(adapter, split) -> GraspRun``. ``grid_convention``: the
     convention of saved 40^3 grid completions (the files do not say; the built-in voxel
-    wrapper's is ``varley``)."""
+    wrapper's is ``varley``). ``figure``: each run's ``grasps.png``."""
     from scdata.completions import open_completions
     from scdata.splits.reader import open_split
 
@@ -69,6 +70,7 @@ def grasp_bench(
             resume=resume,
             label=a,
             n_boot=n_boot,
+            figure=figure,
             indices=idx,
             log=log,
         )
@@ -187,19 +189,21 @@ def grasp_report_extras(
     executor: ExecutorSpec | None = None,
     progress: bool = True,
     resume: bool = True,
+    figures: bool = True,
     log: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """``bench --grasp``: grasp success of every model's completions (:mod:`scdata.grasp`), as
     the extra table and figures of the report (:func:`scdata.runs.bench.run_bench_report`'s
-    ``report_extras``). ``result``: a :class:`scdata.runs.bench.BenchResult`."""
+    ``report_extras``). ``result``: a :class:`scdata.runs.bench.BenchResult`. ``figures``:
+    False (``bench --no-plots``) draws none."""
     from scdata.grasp.simulate import SimConfig
 
     cfg = GraspConfig(top_k=top_k, sim=SimConfig(support=support))
-    gruns = grasp_bench(result, cfg, executor, meshes=meshes,
-                        cache_dir=cache_dir, progress=progress, resume=resume, log=log)  # fmt: skip
+    gruns = grasp_bench(result, cfg, executor, meshes=meshes, cache_dir=cache_dir,
+                        progress=progress, resume=resume, figure=figures, log=log)  # fmt: skip
     names, splits = list(result.adapters), list(result.splits)
     return {"extra_tables": [grasp_table(gruns, names, splits), grasp_object_table(gruns, names, splits)],
-            "extra_figures": grasp_figures(gruns, names, splits),
+            "extra_figures": grasp_figures(gruns, names, splits) if figures else [],
             # per-sample grasp results, for --table published (not a write_report argument)
             TABLE1_GRASP_ROWS: [{"adapter": a, **r} for (a, _), g in gruns.items()
                                 for r in g.samples]}  # fmt: skip

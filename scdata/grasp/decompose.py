@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from scdata.grasp.bounds import bounded, check_bounds
+from scdata.bounds import bounded, check_bounds
 from scdata.jobs import atomic_path
 
 #: Cache format version: bump when the cached file layout changes.

@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from scdata.grasp.bounds import bounded, check_bounds
+from scdata.bounds import bounded, check_bounds
 
 
 @dataclass(frozen=True)

@@ -65,7 +65,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from scdata.grasp.bounds import bounded, check_bounds
+from scdata.bounds import bounded, check_bounds
 from scdata.grasp.gripper import GripperSpec
 from scdata.grasp.scene import SupportPlane, box_corners
 

@@ -36,9 +36,9 @@ from typing import Any
 
 import numpy as np
 
+from scdata.bounds import bounded, check_bounds
 from scdata.chunks import Chunk, plan_chunks, progress_bar, run_chunks
 from scdata.completion import Completion, CompletionError
-from scdata.grasp.bounds import bounded, check_bounds
 from scdata.grasp.decompose import DecompositionConfig, default_cache_dir, object_body
 from scdata.grasp.gripper import GripperSpec
 from scdata.grasp.groundtruth import resolve_meshes

@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from scdata.grasp.bounds import bounded, check_bounds
+from scdata.bounds import bounded, check_bounds
 from scdata.grasp.decompose import ObjectBody
 from scdata.grasp.gripper import GripperSpec, gripper_actuation_mjcf, gripper_mjcf
 from scdata.grasp.scene import SUPPORTS, WORLD_UP_CAMERA, SupportPlane, support_plane

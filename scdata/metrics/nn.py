@@ -42,6 +42,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from scdata.docstrings import fill_doc
+
 #: Leaf size of both trees: 24 measured fastest on 16,384-point surface clouds with groups of 24
 #: (leaves of 16: ~1.15x slower, 32: ~1.05x; groups of 16 or 32: 1.2-1.4x slower).
 LEAFSIZE = 24
@@ -72,6 +74,7 @@ def backend() -> str:
     return "numba" if _compile() else "pykdtree"
 
 
+@fill_doc
 def both_directions(
     p: NDArray[np.float64], g: NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.intp], NDArray[np.intp]]:
@@ -82,21 +85,9 @@ def both_directions(
     ``p[order_p[i]]`` and ``d2[j]`` to ``g[order_g[j]]``: aggregates (means, maxima, counts,
     percentiles) need no unsorting. Exact; the compiled path or pykdtree (see the module text).
 
-    Parameters
-    ----------
-    p : numpy.ndarray, shape (N, 3), float64
-        C-contiguous, finite, non-empty (:func:`scdata.metrics.points.as_points`).
-    g : numpy.ndarray, shape (M, 3), float64
-        The same, in the same frame and unit.
+    %(parameters_nn)s
 
-    Returns
-    -------
-    d1 : numpy.ndarray, shape (N,), float64
-        Squared distances p -> g (input units squared), in the order ``order_p``.
-    d2 : numpy.ndarray, shape (M,), float64
-        Squared distances g -> p, in the order ``order_g``.
-    order_p, order_g : numpy.ndarray of intp, shapes (N,), (M,)
-        The permutations of ``p`` and ``g`` the distances follow.
+    %(returns_nn)s
 
     Examples
     --------
@@ -112,49 +103,29 @@ def both_directions(
     return pykdtree_both_directions(p, g)
 
 
+@fill_doc
 def pykdtree_both_directions(
     p: NDArray[np.float64], g: NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.intp], NDArray[np.intp]]:
     """:func:`both_directions` with two pykdtree queries (the fallback, and the reference).
 
-    Parameters
-    ----------
-    p : numpy.ndarray, shape (N, 3), float64
-        C-contiguous, finite, non-empty (:func:`scdata.metrics.points.as_points`).
-    g : numpy.ndarray, shape (M, 3), float64
-        The same, in the same frame and unit.
+    %(parameters_nn)s
 
-    Returns
-    -------
-    d1 : numpy.ndarray, shape (N,), float64
-        Squared distances p -> g (input units squared), in the order ``order_p``.
-    d2 : numpy.ndarray, shape (M,), float64
-        Squared distances g -> p, in the order ``order_g``.
-    order_p, order_g : numpy.ndarray of intp, shapes (N,), (M,)
-        The permutations of ``p`` and ``g`` the distances follow.
+    %(returns_nn)s
     """
     op, og = spatial_order(p), spatial_order(g)
     ps, gs = p[op], g[og]
     return pykdtree_nn_sq(ps, gs), pykdtree_nn_sq(gs, ps), op, og
 
 
+@fill_doc
 def nn_sq(query: NDArray[np.float64], reference: NDArray[np.float64]) -> NDArray[np.float64]:
     """Squared distance from each ``query`` point to its nearest ``reference`` point, in input order.
 
     Inputs as for :func:`both_directions`. The compiled path builds both trees (the query
     cloud's groups its points) and walks once; pykdtree without numba.
 
-    Parameters
-    ----------
-    query : numpy.ndarray, shape (N, 3), float64
-        C-contiguous, finite, non-empty.
-    reference : numpy.ndarray, shape (M, 3), float64
-        The same, in the same frame and unit.
-
-    Returns
-    -------
-    numpy.ndarray, shape (N,), float64
-        Squared distances (input units squared), in ``query``'s order.
+    %(nn_query)s
     """
     jit = _compile()
     if jit:
@@ -162,22 +133,13 @@ def nn_sq(query: NDArray[np.float64], reference: NDArray[np.float64]) -> NDArray
     return pykdtree_nn_sq(query, reference)
 
 
+@fill_doc
 def pykdtree_nn_sq(
     query: NDArray[np.float64], reference: NDArray[np.float64]
 ) -> NDArray[np.float64]:
     """Squared NN distances with pykdtree (float64; its OpenMP threads follow ``OMP_NUM_THREADS``).
 
-    Parameters
-    ----------
-    query : numpy.ndarray, shape (N, 3), float64
-        C-contiguous, finite, non-empty.
-    reference : numpy.ndarray, shape (M, 3), float64
-        The same, in the same frame and unit.
-
-    Returns
-    -------
-    numpy.ndarray, shape (N,), float64
-        Squared distances (input units squared), in ``query``'s order.
+    %(nn_query)s
     """
     from pykdtree.kdtree import KDTree  # light, but keep module import free of C extensions
 

@@ -23,6 +23,7 @@ from typing import Any, Literal, overload
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from scdata.docstrings import fill_doc
 from scdata.metrics import nn
 
 #: Default F-score threshold: 0.01 in the units of the inputs (PoinTr's tau on unit shapes).
@@ -144,16 +145,11 @@ class DirectionalTerms:
     d2: NDArray[np.float64]
 
 
+@fill_doc
 def directional_terms(pred: ArrayLike, gt: ArrayLike) -> DirectionalTerms:
     """Both directional squared nearest-neighbour distances, in the input point order.
 
-    Parameters
-    ----------
-    pred : array_like, shape (N, 3)
-        The predicted points, any real dtype (used as float64), in some frame and unit (the
-        camera frame, metres, when scored by scdata).
-    gt : array_like, shape (M, 3)
-        The ground-truth points, in the same frame and unit.
+    %(parameters_pred_gt)s
 
     Returns
     -------
@@ -180,19 +176,14 @@ def _sqrt_terms(pred: ArrayLike, gt: ArrayLike) -> tuple[NDArray[np.float64], ..
 
 
 # -- single metrics ---------------------------------------------------------------------------
+@fill_doc
 def chamfer_l1(pred: ArrayLike, gt: ArrayLike) -> float:
     """Chamfer distance CD-L1 (PCN, PoinTr): ``0.5 * (mean sqrt(d1) + mean sqrt(d2))``.
 
     ``d1`` / ``d2``: squared distances from each predicted point to the ground truth and back
     (module docstring); nearest neighbours are exact, in float64.
 
-    Parameters
-    ----------
-    pred : array_like, shape (N, 3)
-        The predicted points, any real dtype (used as float64), in some frame and unit (the
-        camera frame, metres, when scored by scdata).
-    gt : array_like, shape (M, 3)
-        The ground-truth points, in the same frame and unit.
+    %(parameters_pred_gt)s
 
     Returns
     -------
@@ -200,10 +191,7 @@ def chamfer_l1(pred: ArrayLike, gt: ArrayLike) -> float:
         The mean Euclidean nearest-neighbour distance of the two directions, averaged, in the
         inputs' unit (metres for scdata's camera-frame clouds; not multiplied by 1000).
 
-    Raises
-    ------
-    ValueError
-        A cloud of the wrong shape or dtype, empty, or with NaN / inf coordinates.
+    %(raises_cloud)s
 
     See Also
     --------
@@ -220,16 +208,11 @@ def chamfer_l1(pred: ArrayLike, gt: ArrayLike) -> float:
     return _cd_l1(s1, s2)
 
 
+@fill_doc
 def chamfer_l2(pred: ArrayLike, gt: ArrayLike) -> float:
     """Chamfer distance CD-L2 (PoinTr): ``mean d1 + mean d2`` (squared distances, no 0.5).
 
-    Parameters
-    ----------
-    pred : array_like, shape (N, 3)
-        The predicted points, any real dtype (used as float64), in some frame and unit (the
-        camera frame, metres, when scored by scdata).
-    gt : array_like, shape (M, 3)
-        The ground-truth points, in the same frame and unit.
+    %(parameters_pred_gt)s
 
     Returns
     -------
@@ -237,10 +220,7 @@ def chamfer_l2(pred: ArrayLike, gt: ArrayLike) -> float:
         The sum of the two mean squared nearest-neighbour distances, in the inputs' unit
         squared (m^2 for scdata's camera-frame clouds).
 
-    Raises
-    ------
-    ValueError
-        A cloud of the wrong shape or dtype, empty, or with NaN / inf coordinates.
+    %(raises_cloud)s
 
     Examples
     --------
@@ -270,6 +250,7 @@ class FScore:
 def fscore(pred: ArrayLike, gt: ArrayLike, tau: float) -> FScore: ...
 @overload
 def fscore(pred: ArrayLike, gt: ArrayLike, tau: Sequence[float]) -> tuple[FScore, ...]: ...
+@fill_doc
 def fscore(
     pred: ArrayLike, gt: ArrayLike, tau: float | Sequence[float]
 ) -> FScore | tuple[FScore, ...]:
@@ -278,13 +259,7 @@ def fscore(
     A point counts when its nearest neighbour in the other cloud is strictly closer than
     ``tau`` (``sqrt(d) < tau``).
 
-    Parameters
-    ----------
-    pred : array_like, shape (N, 3)
-        The predicted points, any real dtype (used as float64), in some frame and unit (the
-        camera frame, metres, when scored by scdata).
-    gt : array_like, shape (M, 3)
-        The ground-truth points, in the same frame and unit.
+    %(parameters_pred_gt)s
     tau : float or sequence of float
         Threshold(s), positive Euclidean distances in the inputs' unit (0.01 on unit shapes is
         PoinTr's).
@@ -335,18 +310,13 @@ class Hausdorff:
     percentile: float = DEFAULT_HAUSDORFF_PERCENTILE
 
 
+@fill_doc
 def hausdorff(
     pred: ArrayLike, gt: ArrayLike, percentile: float = DEFAULT_HAUSDORFF_PERCENTILE
 ) -> Hausdorff:
     """Symmetric Hausdorff distance: the maximum and a robust percentile.
 
-    Parameters
-    ----------
-    pred : array_like, shape (N, 3)
-        The predicted points, any real dtype (used as float64), in some frame and unit (the
-        camera frame, metres, when scored by scdata).
-    gt : array_like, shape (M, 3)
-        The ground-truth points, in the same frame and unit.
+    %(parameters_pred_gt)s
     percentile : float, default 95.0
         The robust variant's percentile, in ``[0, 100]``.
 
@@ -422,6 +392,7 @@ class PointScores:
         return d
 
 
+@fill_doc
 def point_metrics(
     pred: ArrayLike,
     gt: ArrayLike,
@@ -437,13 +408,7 @@ def point_metrics(
     give a result with NaN numbers, ``valid=False`` and the error message in ``reason``. Bad
     *parameters* (``taus``, ``percentile``, ``on_invalid``) always raise.
 
-    Parameters
-    ----------
-    pred : array_like, shape (N, 3)
-        The predicted points, any real dtype (used as float64), in some frame and unit (the
-        camera frame, metres, when scored by scdata).
-    gt : array_like, shape (M, 3)
-        The ground-truth points, in the same frame and unit.
+    %(parameters_pred_gt)s
     taus : float or sequence of float, default (0.01,)
         F-score thresholds, Euclidean distances in the inputs' unit.
     percentile : float, default 95.0

@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from scdata.docstrings import fill_doc
 from scdata.grids import DEFAULT_CONVENTIONS, check_conventions
 from scdata.jobs import columns_of
 
@@ -174,13 +175,11 @@ def tau_s(t: float) -> str:
     return f"{t:g}"
 
 
+@fill_doc
 def score_columns(config: ScoreConfig) -> list[str]:
     """The CSV columns of a row under ``config``, in order.
 
-    Parameters
-    ----------
-    config : ScoreConfig
-        The scoring configuration (conventions, taus, percentile, confidence tau).
+    %(parameters_score_config)s
 
     Returns
     -------
@@ -248,13 +247,11 @@ def empty_row(sample: Any, config: ScoreConfig) -> dict[str, Any]:
     return row
 
 
+@fill_doc
 def bench_columns(config: ScoreConfig) -> list[str]:
     """The bench's CSV columns: ``adapter``, the scoring columns, ``model_s`` per sample.
 
-    Parameters
-    ----------
-    config : ScoreConfig
-        The scoring configuration (conventions, taus, percentile, confidence tau).
+    %(parameters_score_config)s
 
     Returns
     -------

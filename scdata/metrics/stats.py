@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from scdata.docstrings import fill_doc
+
 DEFAULT_N_BOOT = 1000
 DEFAULT_CONFIDENCE = 0.95
 DEFAULT_SEED = 0
@@ -48,6 +50,7 @@ def _check_boot(n_boot: int, confidence: float) -> None:
         raise ValueError(f"confidence must be in (0, 1), got {confidence}")
 
 
+@fill_doc
 def bootstrap_ci(
     values: ArrayLike,
     *,
@@ -63,12 +66,7 @@ def bootstrap_ci(
     ----------
     values : array_like, shape (n,)
         Per-sample scores (NaN allowed and dropped; inf refused), any unit.
-    n_boot : int, default 1000
-        Bootstrap resamples (>= 1).
-    confidence : float, default 0.95
-        The interval's level, in (0, 1).
-    seed : int, default 0
-        Seed of the resampling (the interval is deterministic).
+    %(bootstrap)s
 
     Returns
     -------
@@ -162,6 +160,7 @@ class Summary:
         }
 
 
+@fill_doc
 def summarize(
     values: ArrayLike,
     *,
@@ -175,12 +174,7 @@ def summarize(
     ----------
     values : array_like, shape (n,)
         Per-sample scores (NaN: excluded and counted), any unit.
-    n_boot : int, default 1000
-        Bootstrap resamples (>= 1).
-    confidence : float, default 0.95
-        The interval's level, in (0, 1).
-    seed : int, default 0
-        Seed of the resampling (the interval is deterministic).
+    %(bootstrap)s
 
     Returns
     -------
@@ -241,6 +235,7 @@ class PairedComparison:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
 
+@fill_doc
 def paired_compare(
     a: Mapping[str, float] | ArrayLike,
     b: Mapping[str, float] | ArrayLike,
@@ -259,12 +254,7 @@ def paired_compare(
     ----------
     a, b : mapping of str to float, or array_like of shape (n,)
         The two score sets (one unit), both mappings or both arrays.
-    n_boot : int, default 1000
-        Bootstrap resamples (>= 1).
-    confidence : float, default 0.95
-        The interval's level, in (0, 1).
-    seed : int, default 0
-        Seed of the resampling (the interval is deterministic).
+    %(bootstrap)s
 
     Returns
     -------

@@ -107,3 +107,48 @@ def test_voxel_wrapper_mesh_matches_grid() -> None:
     assert isinstance(out, MeshOutput) and len(out.faces) > 0
     m = point_metrics(out.vertices, gt, (0.02,))
     assert m.d1_l1_mean < 0.03  # the filled columns stay on the object
+
+
+@pytest.mark.parametrize(
+    ("build", "message"),
+    [
+        (lambda: MirrorAdapter(n_directions=0), "MirrorAdapter: n_directions must be >= 1, got 0"),
+        (lambda: MirrorAdapter(cells=3), "MirrorAdapter: cells must be >= 4, got 3"),
+        (lambda: MirrorAdapter(tolerance=float("nan")), "MirrorAdapter: tolerance must be in"),
+        (lambda: MirrorAdapter(plane="best"), "plane must be 'view' or 'search'"),
+        (lambda: ExtrudeAdapter(max_points=0), "ExtrudeAdapter: max_points must be >= 1, got 0"),
+        (lambda: ExtrudeAdapter(thickness=-0.01), "thickness must be None or finite and > 0"),
+        (lambda: ExtrudeAdapter(thickness=float("inf")), "thickness must be None or finite"),
+        (lambda: ExtrudeAdapter(mode="hollow"), "mode must be 'surface' or 'solid'"),
+    ],
+)
+def test_baseline_parameters_out_of_range_are_refused_by_name(build: object, message: str) -> None:
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        build()  # type: ignore[operator]
+
+
+def test_baseline_parameters_take_part_in_the_bench_fingerprint() -> None:
+    """A Python-built baseline's parameters are its identity: changing one is a new run."""
+    from scdata.runs.bench.chunks import adapter_identity
+
+    a, b = (
+        adapter_identity(MirrorAdapter(), None),
+        adapter_identity(MirrorAdapter(plane="search"), None),
+    )
+    assert a["params"]["plane"] == "view" and b["params"]["plane"] == "search"
+    assert a != b
+    assert adapter_identity(MirrorAdapter(), None) == a  # and only they
+    e = adapter_identity(ExtrudeAdapter(thickness=0.05), None)
+    assert e["params"] == {
+        "thickness": 0.05, "thickness_scale": 1.0, "samples_per_ray": 8, "mode": "surface",
+        "max_points": 16384, "cells": 32, "seed": 0,
+    }  # fmt: skip
+    assert "params" not in adapter_identity(PartialAdapter(), None)  # not a dataclass
+
+
+def test_a_baseline_is_a_frozen_value() -> None:
+    m = MirrorAdapter(plane="search")
+    with pytest.raises(AttributeError):
+        m.plane = "view"  # type: ignore[misc]
+    assert m == MirrorAdapter(plane="search") and m != MirrorAdapter()
+    assert m.name == "mirror" and m.input_spec.frame == "camera"

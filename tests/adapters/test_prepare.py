@@ -103,3 +103,29 @@ def test_bad_outputs_raise_naming_the_sample(out: object, msg: str) -> None:
     with pytest.raises(AdapterOutputError, match=msg) as e:
         to_completion(out, m, s)  # type: ignore[arg-type]
     assert s.sample_id in str(e.value)
+
+
+def test_array_outputs_to_numpy_keep_values_dtypes_and_subclass() -> None:
+    """What leaves a model's process: plain numpy arrays, nothing else changed."""
+    from dataclasses import dataclass
+
+    from scdata.adapters.base import ARRAY_OUTPUTS, GridOutput, ImplicitOutput, MeshOutput
+
+    p = PointsOutput([[0.0, 1.0, 2.0]], [0.5])  # type: ignore[arg-type]
+    q = p.to_numpy()
+    assert isinstance(q.points, np.ndarray) and q.points.tolist() == [[0.0, 1.0, 2.0]]
+    assert isinstance(q.confidence, np.ndarray) and q.confidence.tolist() == [0.5]
+    assert PointsOutput(np.zeros((2, 3), np.float16)).to_numpy().points.dtype == np.float16
+    assert PointsOutput(np.zeros((2, 3))).to_numpy().confidence is None
+    g = GridOutput(np.zeros((40, 40, 40), bool).tolist(), "hyperpcr").to_numpy()  # type: ignore[arg-type]
+    assert g.grid.shape == (40, 40, 40) and g.grid.dtype == bool and g.convention == "hyperpcr"
+    m = MeshOutput([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]]).to_numpy()  # type: ignore[arg-type]
+    assert m.vertices.shape == (3, 3) and m.faces.dtype.kind == "i"
+
+    @dataclass(frozen=True)
+    class Tagged(PointsOutput):
+        tag: str = "x"
+
+    t = Tagged([[1.0, 2.0, 3.0]], None, "mine").to_numpy()  # type: ignore[arg-type]
+    assert type(t) is Tagged and t.tag == "mine" and isinstance(t.points, np.ndarray)
+    assert not isinstance(ImplicitOutput(lambda x: x), ARRAY_OUTPUTS)

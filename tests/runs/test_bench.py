@@ -3,6 +3,7 @@ adapters recorded per sample, resume, the report's files and its table's rows an
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -138,6 +139,25 @@ def test_cli_bench_with_external_adapter(split_dir: Path, tmp_path: Path) -> Non
     assert rc == 0
     md = (out / "report.md").read_text()
     assert "| example-sphere |" in md and "| partial |" in md
+
+
+def test_cli_bench_no_plots_draws_nothing_and_refuses_a_gallery(
+    split_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from scdata.cli.main import main
+
+    out = tmp_path / "np"
+    argv = ["bench", str(split_dir), "--out", str(out), "--adapter", "partial", "--limit", "2",
+            "--splits", "train_views", "--no-progress", "--no-plots"]  # fmt: skip
+    assert main([*argv, "--gallery", "2"]) == 2
+    assert "--gallery draws figures: it does nothing with --no-plots" in capsys.readouterr().err
+    assert not out.exists()  # refused before anything was written
+    assert main(argv) == 0
+    md = (out / "report.md").read_text()
+    assert "| partial |" in md and "](figures/" not in md
+    assert not list(out.rglob("*.png")) and (out / "scores.csv").is_file()
+    bench = json.loads((out / "runs" / "bench.json").read_text())
+    assert not any(bench["gallery_picks"].values())  # no gallery pass: nothing would show it
 
 
 def test_cli_bad_adapter_path(tmp_path: Path) -> None:

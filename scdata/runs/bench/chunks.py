@@ -5,6 +5,7 @@ files (:func:`commit_chunk`, :func:`read_chunk`)."""
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import io
 import json
@@ -179,9 +180,10 @@ def save_completion(folder: Path, comp: Completion) -> Path:
 
 def adapter_identity(adapter: Adapter | None, ref: AdapterRef | None) -> dict[str, Any]:
     """What a bench result depends on in an adapter: its reference and build arguments (when
-    built from an :class:`AdapterRef`), its type and name, and its own ``fingerprint()`` when it
-    defines one (the content hash of any file it loads: the hypernet adapter hashes its
-    checkpoint)."""
+    built from an :class:`AdapterRef`), its type and name, the scalar fields (None, bool, int,
+    float, str) of a dataclass adapter (the built-in baselines: ``MirrorAdapter(plane="search")``
+    is not ``MirrorAdapter()``), and its own ``fingerprint()`` when it defines one (the content
+    hash of any file it loads: the hypernet adapter hashes its checkpoint)."""
     d: dict[str, Any] = {}
     if ref is not None:
         d["ref"] = ref.ref
@@ -189,6 +191,13 @@ def adapter_identity(adapter: Adapter | None, ref: AdapterRef | None) -> dict[st
     if adapter is not None:
         d["type"] = f"{type(adapter).__module__}.{type(adapter).__qualname__}"
         d["name"] = str(getattr(adapter, "name", ""))
+        if dataclasses.is_dataclass(adapter) and not isinstance(adapter, type):
+            values = {f.name: getattr(adapter, f.name) for f in dataclasses.fields(adapter)}
+            d["params"] = {
+                k: v
+                for k, v in values.items()
+                if v is None or isinstance(v, bool | int | float | str)
+            }
         fp = getattr(adapter, "fingerprint", None)
         if callable(fp):
             try:

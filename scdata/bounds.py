@@ -1,4 +1,6 @@
-"""Bounds declared beside the fields of the grasp configurations, and the one check of them.
+"""Bounds declared beside the fields of a configuration dataclass, and the one check of them.
+
+Used by the grasp configurations and the built-in baselines (:mod:`scdata.adapters.baselines`).
 
 A field written ``gap: float = bounded(0.008, gt=0)`` has the default 0.008 and must stay
 ``> 0``; :func:`check_bounds`, called from the dataclass's ``__post_init__``, raises

@@ -1,4 +1,4 @@
-"""The grasp configurations' field bounds (scdata.grasp.bounds): one check, one message form."""
+"""The grasp configurations' field bounds (scdata.bounds): one check, one message form."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import pytest
 
-from scdata.grasp.bounds import Bounds, bounded, check_bounds
+from scdata.bounds import Bounds, bounded, check_bounds
 from scdata.grasp.decompose import DecompositionConfig
 from scdata.grasp.gripper import GripperSpec
 from scdata.grasp.planner import PlannerConfig
