@@ -2710,7 +2710,7 @@ def _model_dies(how: str, says: str, jobs: int = 1) -> Callable[..., None]:
         argv = ["bench", str(good["split"]), "--adapter", f"{tmp / 'crash.py'}:Crash",
                 "--adapter-arg", f"how={how}", "--adapter-arg", f"bad={ids[1]}",
                 "--splits", "holdout_views", "--batch-size", "2", "--chunk-size", "2",
-                "--gallery", "0", "--no-progress", "--strict", "--out", str(out),
+                "--no-plots", "--no-progress", "--strict", "--out", str(out),
                 "-j", str(jobs)]  # fmt: skip
         rc, so, se = _cli(argv, capsys)
         assert rc == 1, (rc, so, se)
@@ -2748,7 +2748,7 @@ def _bench_split_swapped(
     (d / "holdout_models.h5").write_bytes((d / "train_views.h5").read_bytes())
     out = tmp / "report"
     argv = ["bench", str(d), "--adapter", "partial", "--splits", "holdout_models", "--limit", "1",
-            "--gallery", "0", "--no-progress", "--out", str(out)]  # fmt: skip
+            "--no-plots", "--no-progress", "--out", str(out)]  # fmt: skip
     rc, so, se = _cli(argv, capsys)
     assert rc == 2, (rc, so, se)
     assert "holds split 'train_views'" in se and "says 'holdout_models'" in se, se

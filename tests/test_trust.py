@@ -131,7 +131,7 @@ def test_repro_changed_adapter_argument_is_not_resumed(data: Path, tmp_path: Pat
     out = tmp_path / "B"
     ex = f"{data / 'shift_adapter.py'}:Factory"  # like examples/example_adapter.py, faster
     base = ["bench", str(data / "splits"), "--adapter", ex, "--limit", "4", "--splits",
-            "train_views", "--gallery", "0", "--no-progress", "--out", str(out),
+            "train_views", "--no-plots", "--no-progress", "--out", str(out),
             "--adapter-arg"]  # fmt: skip
     r1 = cli(*base, "dx=0.045")
     assert r1.returncode == 0, r1.stderr
@@ -400,7 +400,7 @@ def test_repro_score_exits_nonzero_when_nothing_scored(data: Path, tmp_path: Pat
 def test_repro_bench_exits_nonzero_when_most_samples_fail(data: Path, tmp_path: Path) -> None:
     a = f"{data / 'shift_adapter.py'}:Factory"
     args = ["bench", str(data / "splits"), "--adapter", a, "--adapter-arg", "mode=mostly-bad",
-            "--limit", "10", "--gallery", "0", "--no-progress", "--splits", "train_views"]  # fmt: skip
+            "--limit", "10", "--no-plots", "--no-progress", "--splits", "train_views"]  # fmt: skip
     r = cli(*args, "--out", str(tmp_path / "o"))
     assert r.returncode == 1, r.stderr
     assert "samples ok" in r.stderr
@@ -528,7 +528,7 @@ def test_bench_batch_timeout(data: Path, tmp_path: Path) -> None:
 
 def test_bench_adapter_calling_sys_exit(data: Path, tmp_path: Path) -> None:
     a = f"{data / 'shift_adapter.py'}:Factory"
-    base = ["bench", str(data / "splits"), "--adapter", a, "--limit", "4", "--gallery", "0",
+    base = ["bench", str(data / "splits"), "--adapter", a, "--limit", "4", "--no-plots",
             "--no-progress", "--splits", "train_views", "--adapter-arg"]  # fmt: skip
     r = cli(*base, "mode=exit", "--out", str(tmp_path / "o"))
     assert r.returncode == 1, (r.returncode, r.stderr)  # not 0, and a report

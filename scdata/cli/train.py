@@ -105,6 +105,14 @@ def add_parser(subparsers: Any) -> None:
         default="auto",
         help="auto (CUDA when torch sees a GPU, else CPU; default), cpu, cuda or cuda:N",
     )
+    p.add_argument(
+        "--checkpoint-every",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="write last.pt at an epoch's end only after this many seconds since the last "
+        "(default 0: every epoch; always when the run ends)",
+    )
     p.add_argument("--resume", action="store_true", help="continue from RUN/last.pt")
     p.add_argument(
         "--no-check",
@@ -129,7 +137,7 @@ _FIELDS = {
     "steps": "max_steps", "max_minutes": "max_minutes", "batch_size": "batch_size", "lr": "lr",
     "lr_schedule": "lr_schedule", "warmup_steps": "warmup_steps", "min_lr_ratio": "min_lr_ratio",
     "input_noise": "input_noise_std", "val_every": "val_every", "patience": "patience",
-    "threads": "num_threads", "workers": "workers",
+    "threads": "num_threads", "workers": "workers", "checkpoint_every": "checkpoint_every_s",
 }  # fmt: skip
 _QUERY = {"queries": "n_query", "tolerance": "tolerance", "noise_std": "noise_std"}
 

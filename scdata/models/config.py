@@ -76,7 +76,11 @@ class TrainConfig:
     ``network``: the model (:data:`NETWORKS`); ``model``: its named configuration
     (:data:`PRESETS`; the field's name predates ``network``). ``max_minutes``: end cleanly, with
     a checkpoint, after this much training time (None: no limit; not part of the run's identity,
-    a resumed run may change it). ``patience``: early stopping, after this many validations
+    a resumed run may change it). ``checkpoint_every_s``: write ``last.pt`` and ``history.json``
+    at the end of an epoch only when this many seconds have passed since they were last written
+    (0: every epoch; they are written whenever the run ends, whatever the setting; a killed
+    run loses at most this much training; not part of the run's identity: PyTorch Lightning's
+    ``train_time_interval``; for short epochs, e.g. a few samples). ``patience``: early stopping, after this many validations
     without a better validation score (None: never; needs ``val.h5``). ``workers``: DataLoader
     worker processes making the batches (0: in this process; the batches are the same).
     ``query`` / ``input_noise_std``: the hypernetwork's only.
@@ -87,6 +91,7 @@ class TrainConfig:
     max_steps: int | None = None  #: stop after this many optimiser steps in all (None: epochs)
     network: str = "hypernet"
     max_minutes: float | None = None
+    checkpoint_every_s: float = 0.0
     patience: int | None = None
     workers: int = 0
     batch_size: int = 32
@@ -133,6 +138,10 @@ class TrainConfig:
             raise ValueError(f"unknown model {self.network!r}: choose one of {', '.join(NETWORKS)}")
         if self.max_minutes is not None and not self.max_minutes > 0:
             raise ValueError(f"max_minutes must be > 0 (or None: no limit), got {self.max_minutes}")
+        if not (math.isfinite(self.checkpoint_every_s) and self.checkpoint_every_s >= 0):
+            raise ValueError(
+                f"TrainConfig.checkpoint_every_s must be finite and >= 0, got {self.checkpoint_every_s}"
+            )
         if self.patience is not None and self.patience < 1:
             raise ValueError(f"patience must be >= 1 (or None), got {self.patience}")
         if not 0 <= self.workers <= 64:
@@ -156,7 +165,9 @@ def cpu_recipe(max_steps: int = 300, batch_size: int = 2, **overrides: Any) -> T
     """The short-run recipe for CPUs (docs/HYPERNET.md; the learning test and ``scdata demo
     --hypernet-steps`` use it): the tiny config, Adam at 1e-3 with ``min(20, max_steps // 2)``
     warm-up steps and a cosine decay to 0, 4096 queries per sample, tolerance 0.03 and
-    near-surface noise 0.05 (normalised units), ``max_steps`` steps whatever the epoch count.
+    near-surface noise 0.05 (normalised units), ``max_steps`` steps whatever the epoch count;
+    ``last.pt`` at an epoch's end at most every 30 s (``checkpoint_every_s``: a small split's
+    epochs are a step or two, and a checkpoint per step would cost more than the step).
 
     The seed's own settings (lr 1e-4 constant, batch 32, tolerance 0.005, noise 0.1) are
     :class:`TrainConfig`'s defaults; they need a GPU-length run. ``overrides``: any other
@@ -185,6 +196,7 @@ def cpu_recipe(max_steps: int = 300, batch_size: int = 2, **overrides: Any) -> T
         lr_schedule="cosine",
         warmup_steps=min(20, max_steps // 2),
         query=QueryConfig(n_query=4096, tolerance=0.03, noise_std=0.05),
+        checkpoint_every_s=30.0,
     )
     return replace(base, **overrides)
 

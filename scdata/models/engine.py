@@ -25,8 +25,9 @@ checkpoints (:mod:`scdata.models.checkpoints`), resume, the time budget and the 
 * **Determinism**: torch seeded, deterministic algorithms, a fixed thread count; the same
   command gives the same weights on the same machine, and a resumed run the same weights as an
   uninterrupted one.
-* **Run folder**: ``config.json``; ``last.pt`` (every epoch, and when ``max_steps`` /
-  ``max_minutes`` / early stopping ends a run), ``best.pt``; ``history.json`` (``provenance``,
+* **Run folder**: ``config.json``; ``last.pt`` (every epoch, or every
+  ``checkpoint_every_s`` seconds at an epoch's end, and whenever ``max_steps`` / ``max_minutes``
+  / early stopping / the last epoch ends a run), ``best.pt``; ``history.json`` (``provenance``,
   ``epochs``: per-epoch losses, validation scores and samples/s, ``steps``: the loss, learning
   rate and samples/s of every step); ``loss_curve.png``. Every file is written to a temporary
   and renamed into place; each checkpoint carries a fingerprint (model, config, architecture,
@@ -156,7 +157,7 @@ def train(
     (when present), write ``out_dir`` (module docstring).
 
     ``resume``: continue from ``out_dir/last.pt``: its settings are used (``config`` may change
-    only ``epochs``, ``max_steps`` and ``max_minutes``); a checkpoint whose model, config,
+    only ``epochs``, ``max_steps``, ``max_minutes`` and ``checkpoint_every_s``); a checkpoint whose model, config,
     architecture, splits or seed differ from ``config``'s is refused naming each difference.
     Without ``resume`` an ``out_dir`` holding a ``last.pt`` is refused (nothing is overwritten).
     ``train_file`` / ``val_file`` override the two paths (the validation file must hold the
@@ -246,6 +247,7 @@ def train(
             epochs=cfg.epochs if config else old.epochs,
             max_steps=cfg.max_steps if config else old.max_steps,
             max_minutes=cfg.max_minutes if config else old.max_minutes,
+            checkpoint_every_s=cfg.checkpoint_every_s if config else old.checkpoint_every_s,
             device=cfg.device,
         )
         say(f"resuming {last_path} at epoch {ck['epoch']}, batch {ck['batch']}, step {ck['step']}")
@@ -332,7 +334,7 @@ def train(
         return v > st.best if task.higher_is_better else v < st.best
 
     va: Split | None = None
-    t_begin = time.perf_counter()
+    t_begin = t_saved = time.perf_counter()
     budget_s = None if cfg.max_minutes is None else cfg.max_minutes * 60.0
     with _open(tr_path, TRAIN_SPLIT, task.grids) as tr:
         if va_path is not None:
@@ -467,8 +469,12 @@ def train(
                     st.epoch, st.batch = resume_at
                     if cfg.max_steps is not None and st.step >= cfg.max_steps:
                         stop_reason = stop_reason or "max_steps"
-                    save_checkpoint(last_path, state(st.epoch, st.batch))
-                    atomic_write_json(out / "history.json", history())
+                    now = time.perf_counter()
+                    ending = last_epoch or bool(stop_reason) or st.epoch >= cfg.epochs
+                    if ending or now - t_saved >= cfg.checkpoint_every_s:
+                        save_checkpoint(last_path, state(st.epoch, st.batch))
+                        atomic_write_json(out / "history.json", history())
+                        t_saved = now
                     if partial:
                         break
             finally:

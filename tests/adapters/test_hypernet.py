@@ -297,6 +297,7 @@ def test_cpu_recipe_is_the_documented_one() -> None:
         20,
     )
     assert (r.query.n_query, r.query.tolerance, r.query.noise_std) == (4096, 0.03, 0.05)
+    assert r.checkpoint_every_s == 30.0
     assert cpu_recipe(4).warmup_steps == 2 and cpu_recipe(4).epochs == 4
 
 

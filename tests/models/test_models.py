@@ -9,6 +9,7 @@ import shutil
 import sys
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -377,6 +378,36 @@ def test_max_minutes_ends_cleanly_with_a_checkpoint(splits: Path, tmp_path: Path
     assert ck["step"] == res.steps == 0
     res = train(splits, tmp_path / "run", _cfg("varley", max_steps=2), resume=True, progress=False)
     assert res.steps == 2
+
+
+def test_checkpoint_every_s_writes_last_pt_less_often_and_always_at_the_end(
+    splits: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import scdata.models.engine as E
+
+    saved: list[tuple[str, int]] = []
+    real = E.save_checkpoint
+
+    def counting(path: Path, state: dict[str, Any]) -> None:
+        saved.append((Path(path).name, int(state["epoch"])))
+        real(path, state)
+
+    monkeypatch.setattr(E, "save_checkpoint", counting)
+    cfg = _cfg("varley", epochs=3, val_every=100)
+    every = train(splits, tmp_path / "every", cfg, progress=False)
+    n_every = [e for n, e in saved if n == "last.pt"]
+    assert n_every == [1, 2, 3]  # one per epoch (0: the default)
+    saved.clear()
+    rare = train(splits, tmp_path / "rare", replace(cfg, checkpoint_every_s=3600.0), progress=False)
+    assert [e for n, e in saved if n == "last.pt"] == [3]  # only when the run ends
+    wa, wb = (load_checkpoint(r.last_checkpoint)["model"] for r in (every, rare))
+    for k in wa:  # how often it is saved does not change what is trained
+        torch.testing.assert_close(wa[k], wb[k], rtol=0, atol=0, msg=k)
+    h = json.loads((tmp_path / "rare" / "history.json").read_text())
+    assert [e["epoch"] for e in h["epochs"]] == [0, 1, 2]
+    for bad in (-1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="checkpoint_every_s must be finite and >= 0"):
+            TrainConfig(checkpoint_every_s=bad)
 
 
 def test_bad_settings_are_refused(

@@ -241,7 +241,7 @@ def test_bench_table_published_end_to_end(
     monkeypatch.setattr(B, "run_bench_report", no_figures)
     out = tmp_path / "b"
     rc = main(["bench", str(split_dir), "--out", str(out), "--adapter", "partial",
-               "--adapter", "voxel-fill", "--no-progress", "--gallery", "0", "--limit", "3",
+               "--adapter", "voxel-fill", "--no-progress", "--no-plots", "--limit", "3",
                "--table", "published"])  # fmt: skip
     assert rc == 0 and seen["table"] == "published"
     text = (out / "table1.csv").read_text()
