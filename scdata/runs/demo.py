@@ -129,7 +129,10 @@ def _train_hypernet(
     if last.is_file():
         ck = load_checkpoint(last)
         old = TrainConfig.from_dict(ck["train_config"])
-        if replace(old, epochs=cfg.epochs, max_steps=cfg.max_steps) != cfg:
+        # what may change on resume (the run's length, how often it is saved) aside
+        same = replace(old, epochs=cfg.epochs, max_steps=cfg.max_steps,
+                       checkpoint_every_s=cfg.checkpoint_every_s)  # fmt: skip
+        if same != cfg:
             raise ValueError(
                 f"{run_dir}: holds a hypernet run with another training config "
                 "(made by another scdata version?); remove it or use another --out"
