@@ -61,9 +61,22 @@ case "$mode" in
       "$VENV/bin/python" -m pip install -q "torch==2.13.0" \
         || echo "bootstrap: could not install torch; the model tests will be skipped"
     fi
-    echo "== pip check" && "$VENV/bin/python" -m pip check
-    echo "== ruff" && "$VENV/bin/ruff" check . && "$VENV/bin/ruff" format --check .
-    echo "== mypy" && "$VENV/bin/mypy"
+    # one command a line: under `set -e` a failure inside an `a && b` list does not stop the
+    # script (a lint failure used to run on into pytest, whose status CI then reported)
+    echo "== pip check"
+    "$VENV/bin/python" -m pip check
+    # numba compiles each loop at its first call and caches it beside its module: compile them
+    # now on the core ruff and mypy leave idle, not in every pytest worker at once (a fresh
+    # checkout has no cache; a failure here only means the tests compile them themselves)
+    "$VENV/bin/python" scripts/warm_numba.py >"${TMPDIR:-/tmp}/scdata-warm-numba.log" 2>&1 &
+    warm_pid=$!
+    echo "== ruff"
+    "$VENV/bin/ruff" check .
+    "$VENV/bin/ruff" format --check .
+    echo "== mypy"
+    "$VENV/bin/mypy"
+    wait "$warm_pid" && cat "${TMPDIR:-/tmp}/scdata-warm-numba.log" \
+      || echo "warm_numba.py failed (the tests compile the loops themselves)"
     # one pytest worker per core (pytest-xdist): the suite is CPU-bound and each test owns its
     # temporary folders; work stealing keeps both workers busy to the end (a few tests take
     # a minute); SCDATA_TEST_WORKERS=0 runs it in one process

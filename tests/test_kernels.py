@@ -212,3 +212,35 @@ def test_binvox_votes_match_numpy() -> None:
         np.testing.assert_array_equal(
             binvox_solid(mesh, dims).grid, _numpy(binvox_solid, mesh, dims).grid
         )
+
+
+def test_the_warm_up_script_compiles_every_loop() -> None:
+    """scripts/warm_numba.py (run by scripts/bootstrap.sh test beside ruff and mypy) reaches
+    every compiled loop: a new loop it does not call fails here."""
+    import importlib.util
+    import inspect
+    from pathlib import Path
+
+    pytest.importorskip("numba")
+    from numba.core.registry import CPUDispatcher
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "warm_numba.py"
+    spec = importlib.util.spec_from_file_location("warm_numba", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main() == 0
+    loops = []
+    for name in ("scdata.numba_kernels", "scdata.metrics._nn_jit", "scdata.reconstruction._jit"):
+        m = importlib.import_module(name)
+        jitted = dict(inspect.getmembers(m, lambda x: isinstance(x, CPUDispatcher)))
+        own = {n: f for n, f in jitted.items() if f.__module__ == name}
+        sources = {n: inspect.getsource(f.py_func) for n, f in own.items()}
+        for n, f in own.items():
+            # the loops called from Python; those only called by other loops are compiled
+            # into their callers (and an already cached caller does not touch them)
+            called_by_a_loop = any(f"{n}(" in src for k, src in sources.items() if k != n)
+            if not called_by_a_loop:
+                loops.append((name, n, len(f.signatures)))
+    assert len(loops) >= 8, loops
+    assert [x for x in loops if x[2] == 0] == [], loops

@@ -281,9 +281,10 @@ def two_view_splits(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return shared_build(tmp_path_factory, "hypernet_first2", build) / "splits"
 
 
-#: The CPU recipe (measured: seeds 0, 1, 2 give surface Jaccard 0.35, 0.41, 0.34 at the seed's
-#: threshold 0.85 against the partial's 0.105).
-LEARN = cpu_recipe(300, batch_size=2, val_every=10_000, val_max_samples=2)
+#: The CPU recipe for 200 steps (measured, seed 0: surface Jaccard 0.313 at the seed's threshold
+#: 0.85 against the partial's 0.105, the last 20 losses 0.59 of the first 5; 150 steps: 0.199;
+#: the recipe's 300 steps: 0.35, 0.41, 0.34 for seeds 0, 1, 2; docs/HYPERNET.md).
+LEARN = cpu_recipe(200, batch_size=2, val_every=10_000, val_max_samples=2)
 
 
 def test_cpu_recipe_is_the_documented_one() -> None:
@@ -313,7 +314,7 @@ def test_tiny_model_learns_on_two_objects(two_view_splits: Path, tmp_path: Path)
     with Split(two_view_splits / "train_views.h5", grids=None) as sp:
         assert sorted(sp.sample_ids()) == ["cracker_box/0_0_0", "soup_can/0_0_0"]
     res = train(two_view_splits, tmp_path / "run", LEARN, progress=False)
-    assert res.steps == 300
+    assert res.steps == 200
     losses = [h["train_loss"] for h in res.history]  # one step per epoch (2 samples, batch 2)
     assert np.mean(losses[-20:]) < 0.7 * np.mean(losses[:5]), losses[::20]
 

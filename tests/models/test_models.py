@@ -38,7 +38,10 @@ def splits(train_splits_first2: Path) -> Path:
 
 
 def _cfg(network: str, **kw: object) -> TrainConfig:
-    base = recipe(network, "tiny", batch_size=2, val_max_samples=2, epochs=50)
+    """The tiny recipe on the two samples: an epoch is one step, so last.pt is written only when
+    a run ends (``checkpoint_every_s``; test_checkpoint_every_s_... checks both settings)."""
+    base = recipe(network, "tiny", batch_size=2, val_max_samples=2, epochs=50,
+                  checkpoint_every_s=3600.0)  # fmt: skip
     return replace(base, **kw)  # type: ignore[arg-type]
 
 
@@ -393,7 +396,7 @@ def test_checkpoint_every_s_writes_last_pt_less_often_and_always_at_the_end(
         real(path, state)
 
     monkeypatch.setattr(E, "save_checkpoint", counting)
-    cfg = _cfg("varley", epochs=3, val_every=100)
+    cfg = _cfg("varley", epochs=3, val_every=100, checkpoint_every_s=0.0)
     every = train(splits, tmp_path / "every", cfg, progress=False)
     n_every = [e for n, e in saved if n == "last.pt"]
     assert n_every == [1, 2, 3]  # one per epoch (0: the default)
