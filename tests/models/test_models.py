@@ -128,7 +128,7 @@ def test_varley_initialisation_is_he_and_glorot() -> None:
     assert float(w.std()) == pytest.approx(math.sqrt(2.0 / fan_in), rel=0.05)
     o = net.out.weight.detach()
     assert float(o.std()) == pytest.approx(math.sqrt(2.0 / (o.shape[0] + o.shape[1])), rel=0.05)
-    assert float(net.fc1.bias.abs().max()) == 0.0
+    assert float(net.fc1.bias.detach().abs().max()) == 0.0
 
 
 def test_mc_dropout_keeps_batchnorm_in_eval_and_is_seeded() -> None:
