@@ -83,7 +83,6 @@ def test_demo_with_hypernet(
     demo_small: tuple[Path, dict[str, Any]],
     small_render: None,
     tmp_path: Path,
-    capsys: pytest.CaptureFixture[str],
 ) -> None:
     pytest.importorskip("torch")
     out = tmp_path / "demo"
@@ -95,9 +94,10 @@ def test_demo_with_hypernet(
     md = (out / "report" / "report.md").read_text()
     assert "| partial |" in md and "| hypernet-tiny |" in md
     assert (out / "hypernet" / "last.pt").is_file()
-    capsys.readouterr()
-    run_demo(out, **kw)  # type: ignore[arg-type]  # rerun: the trained run is reused
-    assert "already has 2 steps" in capsys.readouterr().err
+    # a rerun reuses the trained run (what run_demo calls, without redrawing its report)
+    said: list[str] = []
+    _train_hypernet(out / "splits", out / "hypernet", 2, 0, False, said.append)
+    assert any("already has 2 steps; reusing it" in m for m in said), said
     # a run folder trained with another recipe is refused, not silently reused
     with pytest.raises(ValueError, match="another training config"):
         _train_hypernet(out / "splits", out / "hypernet", 2, 1, False, print)
