@@ -129,13 +129,14 @@ def test_resume_and_limit(split_dir: Path, tmp_path: Path) -> None:
 
 
 def test_cli_bench_with_external_adapter(split_dir: Path, tmp_path: Path) -> None:
+    # no figures: test_oracle_partial_and_failures draws them
     from scdata.cli.main import main
 
     out = tmp_path / "cli"
     rc = main(["bench", str(split_dir), "--out", str(out), "--adapter", "partial",
                "--adapter", "oracle", "--adapter", "examples.example_adapter:Factory",
                "--adapter-arg", "n_points=2000", "--limit", "4", "--no-progress",
-               "--gallery", "1"])  # fmt: skip
+               "--no-plots"])  # fmt: skip
     assert rc == 0
     md = (out / "report.md").read_text()
     assert "| example-sphere |" in md and "| partial |" in md
