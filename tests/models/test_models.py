@@ -433,6 +433,8 @@ def test_bad_settings_are_refused(
     assert "--max-minutes must be > 0" in capsys.readouterr().err
     assert main(["train", str(splits), "--out", out, "--steps", "-2"]) != 0
     assert "--steps must be >= 1" in capsys.readouterr().err
+    assert main(["train", str(splits), "--out", out, "--checkpoint-every", "-1"]) != 0
+    assert "checkpoint_every_s must be finite and >= 0, got -1.0" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["train", str(splits), "--out", out, "--model", "pointnet"])
     assert "invalid choice: 'pointnet'" in capsys.readouterr().err
