@@ -1,22 +1,22 @@
 """Shared numpydoc text: one home for the parameters and sections many functions document alike.
 
-Several public functions take the same arguments under the same contract (``pred`` / ``gt``
-clouds, the bootstrap's ``n_boot`` / ``confidence`` / ``seed``, a completion's ``sample_id`` /
-``frame`` / ``normalization`` / ``source``); their text stands once here, in :data:`DOCS`, and
-:func:`fill_doc` writes it into each docstring at import, so that a convention (a frame, a unit,
-a shape) is stated once and cannot drift between the functions that share it. This is the
-pattern of MNE-Python's and nilearn's ``fill_doc`` (and scipy's ``doccer``); ``help()``,
-Sphinx and ``doctest`` see the filled text.
+Several public functions take the same arguments under the same contract (the ``pred`` / ``gt``
+clouds of the point metrics, the nearest-neighbour queries' inputs and outputs, the
+bootstrap's ``n_boot`` / ``confidence`` / ``seed``, the score config, a completion's
+``sample_id``); their text stands once here, in :data:`DOCS`, and :func:`fill_doc` writes it
+into each docstring at import, so that a convention (a frame, a unit, a shape) is stated once
+and cannot drift between the functions that share it. This is the pattern of MNE-Python's and
+nilearn's ``fill_doc`` (and scipy's ``doccer``); ``help()``, Sphinx and ``doctest`` see the
+filled text.
 
-A placeholder stands alone on its line, indented as the text it stands for::
+A placeholder stands alone on its line, indented as the text it stands for (here a whole
+``Parameters`` section)::
 
     @fill_doc
     def chamfer_l1(pred, gt):
         '''Chamfer distance CD-L1.
 
-        Parameters
-        ----------
-        %(pred_gt)s
+        %(parameters_pred_gt)s
 
         Returns
         ...

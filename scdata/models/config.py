@@ -78,11 +78,12 @@ class TrainConfig:
     a checkpoint, after this much training time (None: no limit; not part of the run's identity,
     a resumed run may change it). ``checkpoint_every_s``: write ``last.pt`` and ``history.json``
     at the end of an epoch only when this many seconds have passed since they were last written
-    (0: every epoch; they are written whenever the run ends, whatever the setting; a killed
-    run loses at most this much training; not part of the run's identity: PyTorch Lightning's
-    ``train_time_interval``; for short epochs, e.g. a few samples). ``patience``: early stopping, after this many validations
-    without a better validation score (None: never; needs ``val.h5``). ``workers``: DataLoader
-    worker processes making the batches (0: in this process; the batches are the same).
+    (0: every epoch; always when the run ends; a killed run loses at most this much training;
+    for short epochs, e.g. a few samples; PyTorch Lightning's ``train_time_interval``; not part
+    of the run's identity, a resumed run may change it). ``patience``: early stopping, after
+    this many validations without a better validation score (None: never; needs ``val.h5``).
+    ``workers``: DataLoader worker processes making the batches (0: in this process; the
+    batches are the same).
     ``query`` / ``input_noise_std``: the hypernetwork's only.
     """
 

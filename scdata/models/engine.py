@@ -157,8 +157,9 @@ def train(
     (when present), write ``out_dir`` (module docstring).
 
     ``resume``: continue from ``out_dir/last.pt``: its settings are used (``config`` may change
-    only ``epochs``, ``max_steps``, ``max_minutes`` and ``checkpoint_every_s``); a checkpoint whose model, config,
-    architecture, splits or seed differ from ``config``'s is refused naming each difference.
+    only ``epochs``, ``max_steps``, ``max_minutes`` and ``checkpoint_every_s``); a checkpoint
+    whose model, config, architecture, splits or seed differ from ``config``'s is refused naming
+    each difference.
     Without ``resume`` an ``out_dir`` holding a ``last.pt`` is refused (nothing is overwritten).
     ``train_file`` / ``val_file`` override the two paths (the validation file must hold the
     ``val`` split).
@@ -470,8 +471,8 @@ def train(
                     if cfg.max_steps is not None and st.step >= cfg.max_steps:
                         stop_reason = stop_reason or "max_steps"
                     now = time.perf_counter()
-                    ending = last_epoch or bool(stop_reason) or st.epoch >= cfg.epochs
-                    if ending or now - t_saved >= cfg.checkpoint_every_s:
+                    # the run's end (its last epoch, max_steps, early stopping) always saves
+                    if last_epoch or stop_reason or now - t_saved >= cfg.checkpoint_every_s:
                         save_checkpoint(last_path, state(st.epoch, st.batch))
                         atomic_write_json(out / "history.json", history())
                         t_saved = now

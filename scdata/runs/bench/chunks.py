@@ -5,14 +5,13 @@ files (:func:`commit_chunk`, :func:`read_chunk`)."""
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import io
 import json
 import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields, is_dataclass
 from pathlib import Path
 from typing import Any
 
@@ -191,8 +190,8 @@ def adapter_identity(adapter: Adapter | None, ref: AdapterRef | None) -> dict[st
     if adapter is not None:
         d["type"] = f"{type(adapter).__module__}.{type(adapter).__qualname__}"
         d["name"] = str(getattr(adapter, "name", ""))
-        if dataclasses.is_dataclass(adapter) and not isinstance(adapter, type):
-            values = {f.name: getattr(adapter, f.name) for f in dataclasses.fields(adapter)}
+        if is_dataclass(adapter) and not isinstance(adapter, type):
+            values = {f.name: getattr(adapter, f.name) for f in fields(adapter)}
             d["params"] = {
                 k: v
                 for k, v in values.items()
